@@ -1,0 +1,521 @@
+"""Robots: a Pinocchio model, its collision geometry, and the joints we plan over.
+
+Every robot, from the seed's planar 2R arm to the Panda, is a Pinocchio ``Model`` plus a collision
+``GeometryModel`` (robot geometry only; obstacles live in :mod:`cspace_ompl.scene`). One code path
+then serves all robots: forward kinematics, distances and the displacement bounds all read the same
+Pinocchio structures.
+
+A robot plans over a chosen subset of its one-degree-of-freedom joints (its *planning joints*); every
+other coordinate is held at a fixed value. A planning configuration ``q`` is a vector of one number
+per planning joint: an angle [rad] for revolute and continuous joints, a position [m] for prismatic
+joints. Continuous joints (Pinocchio's revolute-unbounded joints, stored as (cos, sin)) wrap around
+at +-pi.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError, ConfigurationError, UnknownRobot
+
+import pinocchio as pin  # noqa: E402  (after our modules so import errors name us first)
+import coal  # noqa: E402
+
+REVOLUTE, CONTINUOUS, PRISMATIC = "revolute", "continuous", "prismatic"
+
+_KIND_BY_SHORTNAME = {
+    "JointModelRX": REVOLUTE,
+    "JointModelRY": REVOLUTE,
+    "JointModelRZ": REVOLUTE,
+    "JointModelRevoluteUnaligned": REVOLUTE,
+    "JointModelRUBX": CONTINUOUS,
+    "JointModelRUBY": CONTINUOUS,
+    "JointModelRUBZ": CONTINUOUS,
+    "JointModelRevoluteUnboundedUnaligned": CONTINUOUS,
+    "JointModelPX": PRISMATIC,
+    "JointModelPY": PRISMATIC,
+    "JointModelPZ": PRISMATIC,
+    "JointModelPrismaticUnaligned": PRISMATIC,
+}
+
+#: Default planning joints and fixed values for example-robot-data robots whose extra joints are
+#: grippers. The Panda's fingers are held open at their upper limit (0.04 m).
+_ERD_DEFAULTS: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
+    "panda": (
+        tuple(f"panda_joint{i}" for i in range(1, 8)),
+        {"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04},
+    ),
+}
+
+
+@dataclass(frozen=True)
+class PlanningJoint:
+    """One planned degree of freedom.
+
+    Attributes:
+        name: Pinocchio joint name.
+        joint_id: Index of the joint in ``model.joints``.
+        kind: ``"revolute"``, ``"continuous"`` or ``"prismatic"``.
+        lower: Lower bound [rad or m] (-pi for continuous joints).
+        upper: Upper bound [rad or m] (+pi for continuous joints).
+        idx_q: First index of the joint in Pinocchio's configuration vector.
+        axis: Unit joint axis in the joint's own frame (rotation axis, or translation direction).
+    """
+
+    name: str
+    joint_id: int
+    kind: str
+    lower: float
+    upper: float
+    idx_q: int
+    axis: tuple[float, float, float]
+
+    @property
+    def wraps(self) -> bool:
+        """True for continuous joints: ``lower`` and ``upper`` are the same configuration."""
+        return self.kind == CONTINUOUS
+
+
+@dataclass(frozen=True)
+class PlanarSpec:
+    """The analytic description of a planar robot, for the vectorised ``planar`` backend.
+
+    Attributes:
+        kind: ``"arm"`` (serial chain of revolute joints about z at the origin) or ``"disk"``.
+        links: Link lengths [m] of an arm (empty for a disk).
+        radius: Link half-thickness or disk radius [m]; 0 makes arm links plain segments.
+    """
+
+    kind: str
+    links: tuple[float, ...]
+    radius: float
+
+
+@dataclass
+class Robot:
+    """A robot ready for distance queries and bounds.
+
+    Attributes:
+        name: Human-readable name (example-robot-data name, YAML file stem, or URDF stem).
+        model: The Pinocchio kinematic model.
+        geom_model: Collision geometry of the robot only (obstacles are added by the backends).
+        planning_joints: The joints planned over, in configuration-vector order.
+        q_fixed: Full Pinocchio configuration (length ``model.nq``) holding the fixed joints'
+            values; planning coordinates are overwritten by :meth:`to_pin`.
+        self_pairs: Pairs of geometry indices checked for self-collision.
+        planar: The analytic description for planar robots, else None.
+        source_hash: Content hash of what defined the robot (file bytes, name, options).
+    """
+
+    name: str
+    model: Any
+    geom_model: Any
+    planning_joints: tuple[PlanningJoint, ...]
+    q_fixed: np.ndarray
+    self_pairs: tuple[tuple[int, int], ...]
+    planar: PlanarSpec | None
+    source_hash: str
+    _data: Any = field(default=None, repr=False)
+
+    # ------------------------------------------------------------------ planning joints
+    @property
+    def n(self) -> int:
+        """Number of planning joints."""
+        return len(self.planning_joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.planning_joints)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower bounds of the planning joints [rad or m]."""
+        return np.array([j.lower for j in self.planning_joints])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper bounds of the planning joints [rad or m]."""
+        return np.array([j.upper for j in self.planning_joints])
+
+    @property
+    def wraps(self) -> np.ndarray:
+        """Boolean mask of planning joints that wrap around (continuous joints)."""
+        return np.array([j.wraps for j in self.planning_joints], dtype=bool)
+
+    @property
+    def geometry_names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.geom_model.geometryObjects)
+
+    def content_hash(self) -> str:
+        """Hash of the robot definition and the planning-joint selection (hex, 16 chars)."""
+        h = hashlib.sha256(self.source_hash.encode())
+        h.update(repr(self.joint_names).encode())
+        h.update(np.asarray(self.q_fixed, dtype=np.float64).tobytes())
+        h.update(repr(self.self_pairs).encode())
+        return h.hexdigest()[:16]
+
+    # ------------------------------------------------------------------ configurations
+    def check_configuration(self, q: Any, what: str = "configuration") -> np.ndarray:
+        """Validate a planning configuration: length, finite, inside the joint limits.
+
+        Returns it as a float64 array; raises :class:`ConfigurationError` naming ``what``.
+        """
+        arr = np.asarray(q, dtype=np.float64).reshape(-1)
+        if arr.shape[0] != self.n:
+            raise ConfigurationError(
+                f"{what} has {arr.shape[0]} values, the robot plans over {self.n} joints "
+                f"({', '.join(self.joint_names)})"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ConfigurationError(f"{what} contains NaN or infinite values: {arr.tolist()}")
+        lo, hi = self.lower - 1e-12, self.upper + 1e-12
+        bad = np.flatnonzero((arr < lo) | (arr > hi))
+        if bad.size:
+            j = self.planning_joints[int(bad[0])]
+            raise ConfigurationError(
+                f"{what}: joint {j.name} = {arr[bad[0]]:.6g} is outside its limits "
+                f"[{j.lower:.6g}, {j.upper:.6g}]"
+            )
+        return arr
+
+    def to_pin(self, q: np.ndarray) -> np.ndarray:
+        """Planning configuration (n,) -> full Pinocchio configuration (nq,)."""
+        return self.to_pin_batch(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]
+
+    def to_pin_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Planning configurations (m, n) -> Pinocchio configurations (m, nq)."""
+        Q = np.asarray(Q, dtype=np.float64)
+        out = np.repeat(self.q_fixed[None, :], Q.shape[0], axis=0)
+        for col, j in enumerate(self.planning_joints):
+            if j.kind == CONTINUOUS:
+                out[:, j.idx_q] = np.cos(Q[:, col])
+                out[:, j.idx_q + 1] = np.sin(Q[:, col])
+            else:
+                out[:, j.idx_q] = Q[:, col]
+        return out
+
+    def wrap(self, Q: np.ndarray) -> np.ndarray:
+        """Map continuous-joint coordinates into [-pi, pi); other coordinates unchanged."""
+        Q = np.array(Q, dtype=np.float64, copy=True)
+        w = self.wraps
+        if w.any():
+            Q[..., w] = (Q[..., w] + math.pi) % (2 * math.pi) - math.pi
+        return Q
+
+    def difference(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+        """Shortest coordinate difference qb - qa (continuous joints take the short way round)."""
+        d = np.asarray(qb, dtype=np.float64) - np.asarray(qa, dtype=np.float64)
+        w = self.wraps
+        if w.any():
+            d[..., w] = (d[..., w] + math.pi) % (2 * math.pi) - math.pi
+        return d
+
+    # ------------------------------------------------------------------ kinematics
+    @property
+    def data(self) -> Any:
+        if self._data is None:
+            self._data = self.model.createData()
+        return self._data
+
+    def geometry_placements(self, q: np.ndarray) -> list[Any]:
+        """World placements (pin.SE3) of every robot geometry at planning configuration q."""
+        data = self.data
+        pin.forwardKinematics(self.model, data, self.to_pin(q))
+        out = []
+        for g in self.geom_model.geometryObjects:
+            out.append(data.oMi[g.parentJoint] * g.placement)
+        return out
+
+    def planning_ancestors(self, joint_id: int) -> tuple[int, ...]:
+        """Indices (into planning_joints) of the planning joints that move body ``joint_id``."""
+        supports = set(self.model.supports[joint_id])
+        return tuple(i for i, j in enumerate(self.planning_joints) if j.joint_id in supports)
+
+
+# ====================================================================== loading
+def available_robot_names() -> list[str]:
+    """Names accepted by :func:`load_robot` besides file paths (example-robot-data robots)."""
+    from example_robot_data import robots_loader
+
+    return sorted(robots_loader.ROBOTS.keys())
+
+
+def load_robot(
+    spec: str | Path,
+    *,
+    joints: list[str] | None = None,
+    fixed: dict[str, float] | None = None,
+    self_collision: bool | None = None,
+    base_dir: str | Path | None = None,
+) -> Robot:
+    """Load a robot from an example-robot-data name, a robot YAML, or a URDF path.
+
+    Args:
+        spec: ``"panda_collision"``, ``"ur5"``, ... or a path to ``*.yaml`` / ``*.urdf``.
+        joints: Planning joint names (default: all one-DOF joints; the Panda's seven arm joints).
+        fixed: Values of non-planning joints [rad or m] (default: neutral clipped into limits;
+            the Panda's fingers at 0.04 m).
+        self_collision: Check self-collision (default: on for URDF robots, off for planar ones).
+        base_dir: Directory that relative paths are resolved against.
+    """
+    text = str(spec)
+    path = Path(text)
+    if base_dir is not None and not path.is_absolute():
+        path = Path(base_dir) / path
+    if text.endswith((".yaml", ".yml")):
+        if not path.is_file():
+            raise ConfigError(str(path), "", "robot file not found")
+        return _load_robot_yaml(path, joints=joints, fixed=fixed, self_collision=self_collision)
+    if text.endswith(".urdf"):
+        if not path.is_file():
+            raise ConfigError(str(path), "", "URDF file not found")
+        model, gm = _build_urdf(path)
+        h = hashlib.sha256(path.read_bytes()).hexdigest()
+        return _finish(path.stem, model, gm, None, h, joints, fixed,
+                       True if self_collision is None else self_collision, None)
+    names = available_robot_names()
+    if text not in names:
+        raise UnknownRobot(text, names)
+    return _load_erd(text, joints=joints, fixed=fixed, self_collision=self_collision)
+
+
+def _build_urdf(path: Path) -> tuple[Any, Any]:
+    package_dirs = [str(p) for p in list(path.resolve().parents)[:4]]
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+        gm = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION, package_dirs=package_dirs)
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with long messages
+        raise ConfigError(str(path), "", f"cannot load URDF ({str(exc).splitlines()[0]})") from exc
+    return model, gm
+
+
+def _load_erd(name: str, *, joints, fixed, self_collision) -> Robot:
+    from example_robot_data import robots_loader
+
+    loader = robots_loader.ROBOTS[name]
+    if loader.free_flyer:
+        raise ConfigError(name, "robot", "floating-base robots are not supported; use a fixed-base arm")
+    inst = loader()
+    model, gm = inst.robot.model, inst.robot.collision_model
+    srdf = getattr(inst, "srdf_path", None)
+    h = hashlib.sha256(Path(inst.df_path).read_bytes()).hexdigest()
+    key = name.split("_")[0]
+    if key in _ERD_DEFAULTS:
+        d_joints, d_fixed = _ERD_DEFAULTS[key]
+        joints = list(d_joints) if joints is None else joints
+        fixed = {**d_fixed, **(fixed or {})}
+    return _finish(name, model, gm, None, h, joints, fixed,
+                   True if self_collision is None else self_collision, srdf)
+
+
+def _load_robot_yaml(path: Path, *, joints, fixed, self_collision) -> Robot:
+    doc = _read_yaml(path)
+    kind = doc.get("type")
+    if kind == "planar_arm":
+        links = doc.get("links")
+        if not isinstance(links, list) or not links:
+            raise ConfigError(str(path), "links", "expected a non-empty list of link lengths [m]")
+        lengths = tuple(_positive(path, f"links[{i}]", v) for i, v in enumerate(links))
+        radius = _nonnegative(path, "radius", doc.get("radius", 0.0))
+        continuous = bool(doc.get("continuous", False))
+        limits = doc.get("limits")
+        if limits is not None and continuous:
+            raise ConfigError(str(path), "limits", "continuous joints have no limits")
+        model, gm = _build_planar_arm(path, lengths, radius, continuous, limits)
+        spec = PlanarSpec("arm", lengths, radius)
+    elif kind == "disk":
+        radius = _positive(path, "radius", doc.get("radius"))
+        bounds = doc.get("bounds")
+        if (not isinstance(bounds, list) or len(bounds) != 2
+                or not all(isinstance(b, list) and len(b) == 2 for b in bounds)):
+            raise ConfigError(str(path), "bounds", "expected [[xmin, xmax], [ymin, ymax]]")
+        b = [(_number(path, f"bounds[{i}][0]", lo), _number(path, f"bounds[{i}][1]", hi))
+             for i, (lo, hi) in enumerate(bounds)]
+        for i, (lo, hi) in enumerate(b):
+            if not lo < hi:
+                raise ConfigError(str(path), f"bounds[{i}]", "lower bound must be below upper bound")
+        model, gm = _build_disk(radius, b)
+        spec = PlanarSpec("disk", (), radius)
+    else:
+        raise ConfigError(str(path), "type", f"unknown robot type {kind!r}; valid: planar_arm, disk")
+    h = hashlib.sha256(path.read_bytes()).hexdigest()
+    sc = bool(doc.get("self_collision", False)) if self_collision is None else self_collision
+    return _finish(path.stem, model, gm, spec, h, joints, fixed, sc, None)
+
+
+def _build_planar_arm(path, lengths, radius, continuous, limits) -> tuple[Any, Any]:
+    """A serial chain of revolute joints about z, link i a capsule (radius 0: a segment) along x."""
+    n = len(lengths)
+    if limits is None:
+        limits = [[-math.pi, math.pi]] * n
+    if not isinstance(limits, list) or len(limits) != n:
+        raise ConfigError(str(path), "limits", f"expected {n} pairs [lower, upper] [rad]")
+    model = pin.Model()
+    gm = pin.GeometryModel()
+    parent = 0
+    offset = 0.0
+    for i, length in enumerate(lengths):
+        jm = pin.JointModelRUBZ() if continuous else pin.JointModelRZ()
+        placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
+        jid = model.addJoint(parent, jm, placement, f"joint{i + 1}")
+        if not continuous:
+            lo, hi = (_number(path, f"limits[{i}][k]", v) for v in limits[i])
+            if not lo < hi:
+                raise ConfigError(str(path), f"limits[{i}]", "lower limit must be below upper limit")
+            model.lowerPositionLimit[model.idx_qs[jid]] = lo
+            model.upperPositionLimit[model.idx_qs[jid]] = hi
+        model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+        # coal capsules lie along their local z axis: rotate z onto x, centre at mid-link.
+        rot = pin.utils.rotate("y", math.pi / 2)
+        gplace = pin.SE3(rot, np.array([length / 2, 0.0, 0.0]))
+        shape = coal.Capsule(radius, length)
+        gm.addGeometryObject(pin.GeometryObject(f"link{i + 1}", jid, gplace, shape))
+        parent, offset = jid, length
+    return model, gm
+
+
+def _build_disk(radius: float, bounds) -> tuple[Any, Any]:
+    """Two prismatic joints (x then y) carrying a sphere of the disk's radius in the z = 0 plane."""
+    model = pin.Model()
+    gm = pin.GeometryModel()
+    jx = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "x")
+    jy = model.addJoint(jx, pin.JointModelPY(), pin.SE3.Identity(), "y")
+    for jid, (lo, hi) in zip((jx, jy), bounds):
+        model.lowerPositionLimit[model.idx_qs[jid]] = lo
+        model.upperPositionLimit[model.idx_qs[jid]] = hi
+    model.appendBodyToJoint(jy, pin.Inertia.Random(), pin.SE3.Identity())
+    gm.addGeometryObject(pin.GeometryObject("disk", jy, pin.SE3.Identity(), coal.Sphere(radius)))
+    return model, gm
+
+
+def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision, srdf) -> Robot:
+    # Planning joints ----------------------------------------------------------------
+    by_name = {model.names[i]: i for i in range(1, model.njoints)}
+    one_dof = [i for i in range(1, model.njoints)
+               if model.joints[i].shortname() in _KIND_BY_SHORTNAME]
+    if joints is None:
+        chosen = one_dof
+    else:
+        chosen = []
+        for jn in joints:
+            if jn not in by_name:
+                raise ConfigError(name, "joints", f"unknown joint {jn!r}; valid: {', '.join(by_name)}")
+            if by_name[jn] not in one_dof:
+                raise ConfigError(name, "joints", f"joint {jn!r} is not a one-DOF joint")
+            chosen.append(by_name[jn])
+    if not chosen:
+        raise ConfigError(name, "joints", "no planning joints")
+    data = model.createData()
+    q0 = pin.neutral(model)
+    pin.forwardKinematics(model, data, q0)
+    pjs = []
+    for jid in chosen:
+        kind = _KIND_BY_SHORTNAME[model.joints[jid].shortname()]
+        iq = model.idx_qs[jid]
+        S = np.asarray(data.joints[jid].S).reshape(6, -1)[:, 0]
+        axis = S[3:] if kind != PRISMATIC else S[:3]
+        axis = axis / np.linalg.norm(axis)
+        if kind == CONTINUOUS:
+            lo, hi = -math.pi, math.pi
+        else:
+            lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                if kind == PRISMATIC:
+                    raise ConfigError(name, model.names[jid], "prismatic joint without finite limits")
+                lo, hi = -math.pi, math.pi
+        pjs.append(PlanningJoint(model.names[jid], jid, kind, lo, hi, iq, tuple(float(a) for a in axis)))
+    # Fixed values ---------------------------------------------------------------------
+    q_fixed = np.array(q0, dtype=np.float64)
+    lo_all, hi_all = model.lowerPositionLimit, model.upperPositionLimit
+    for i in range(model.nq):
+        if math.isfinite(lo_all[i]) and math.isfinite(hi_all[i]) and lo_all[i] <= hi_all[i]:
+            q_fixed[i] = min(max(q_fixed[i], lo_all[i]), hi_all[i])
+    planning_ids = {p.joint_id for p in pjs}
+    for jn, value in (fixed or {}).items():
+        if jn not in by_name:
+            raise ConfigError(name, "fixed", f"unknown joint {jn!r}; valid: {', '.join(by_name)}")
+        jid = by_name[jn]
+        if jid in planning_ids:
+            continue  # a planning joint: its fixed value is irrelevant
+        kind = _KIND_BY_SHORTNAME.get(model.joints[jid].shortname())
+        iq = model.idx_qs[jid]
+        v = float(value)
+        if kind == CONTINUOUS:
+            q_fixed[iq], q_fixed[iq + 1] = math.cos(v), math.sin(v)
+        elif kind is not None:
+            q_fixed[iq] = min(max(v, lo_all[iq]), hi_all[iq])
+        else:
+            raise ConfigError(name, "fixed", f"joint {jn!r} is not a one-DOF joint")
+    # Self-collision pairs ------------------------------------------------------------------
+    pairs: list[tuple[int, int]] = []
+    if self_collision:
+        pairs = _self_pairs(model, gm, pjs, srdf)
+    return Robot(name, model, gm, tuple(pjs), q_fixed, tuple(pairs), planar, source_hash)
+
+
+def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
+    """All geometry pairs that can move relative to each other, minus SRDF-disabled pairs.
+
+    A pair whose relative pose depends on no planning joint is dropped (its distance is a
+    constant). Without an SRDF, geometries on adjacent bodies are dropped too.
+    """
+    work = pin.GeometryModel(gm) if hasattr(pin, "GeometryModel") else gm
+    work.addAllCollisionPairs()
+    if srdf:
+        pin.removeCollisionPairs(model, work, srdf)
+    planning = {p.joint_id for p in pjs}
+    out = []
+    for cp in work.collisionPairs:
+        a, b = int(cp.first), int(cp.second)
+        ja, jb = gm.geometryObjects[a].parentJoint, gm.geometryObjects[b].parentJoint
+        if ja == jb:
+            continue
+        sa, sb = set(model.supports[ja]), set(model.supports[jb])
+        if not ((sa ^ sb) & planning):
+            continue
+        if not srdf and (model.parents[ja] == jb or model.parents[jb] == ja):
+            continue
+        out.append((min(a, b), max(a, b)))
+    return sorted(set(out))
+
+
+# ====================================================================== YAML helpers
+def _read_yaml(path: Path) -> dict:
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(str(path), where, "malformed YAML") from exc
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot read file ({exc.strerror})") from exc
+    if not isinstance(doc, dict):
+        raise ConfigError(str(path), "", "expected a YAML mapping at the top level")
+    return doc
+
+
+def _number(path, field_name: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ConfigError(str(path), field_name, f"expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _positive(path, field_name: str, v) -> float:
+    x = _number(path, field_name, v)
+    if x <= 0:
+        raise ConfigError(str(path), field_name, f"must be positive, got {x:g}")
+    return x
+
+
+def _nonnegative(path, field_name: str, v) -> float:
+    x = _number(path, field_name, v)
+    if x < 0:
+        raise ConfigError(str(path), field_name, f"must be non-negative, got {x:g}")
+    return x
