@@ -1,0 +1,136 @@
+"""Labels, box cells, and the certifier that turns one distance query into a cell label.
+
+Every map kind (uniform grid, adaptive tree, sample covering) shares:
+
+* :class:`Label` with fixed stored integers (0 = UNKNOWN, 1 = FREE, 2 = OCCUPIED; the published
+  cell-file format depends on them);
+* :class:`Certifier`: exact distances at cell centres + a :class:`~cspace_ompl.bounds.DisplacementBound`
+  -> certified labels (proofs in :mod:`cspace_ompl.bounds`);
+* :class:`CertifiedMap`: the one query API (``label``, ``labels``, ``is_free_inner``,
+  ``is_free_outer``, ``clearance``, ``volume_fractions``, ``queries``).
+"""
+
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bounds import FREE, OCCUPIED, UNKNOWN, DisplacementBound, certified_margin, classify_cells
+from ..distance import ExactDistance
+
+
+class Label(enum.IntEnum):
+    """Certified cell label. The integer values are part of the cell-file format: do not change."""
+
+    UNKNOWN = UNKNOWN
+    FREE = FREE
+    OCCUPIED = OCCUPIED
+
+
+@dataclass(frozen=True)
+class VolumeFractions:
+    """Fractions of the planning box's volume, and what they cost.
+
+    Attributes:
+        free: Certified FREE fraction (inner approximation volume / box volume).
+        occupied: Certified OCCUPIED fraction.
+        unknown: The rest.
+        queries: Distance queries (configurations evaluated) spent building the map.
+    """
+
+    free: float
+    occupied: float
+    unknown: float
+    queries: int
+
+
+@dataclass(frozen=True)
+class CellBatch:
+    """Certified result for a batch of box cells.
+
+    Attributes:
+        labels: (m,) uint8 :class:`Label` values.
+        margin: (m,) certified lower bound [m] on the workspace distance anywhere in the cell
+            (negative or zero when nothing is certified free).
+        centre_distance: (m,) signed distance [m] at the cell centre.
+    """
+
+    labels: np.ndarray
+    margin: np.ndarray
+    centre_distance: np.ndarray
+
+
+class Certifier:
+    """Certified labels for box cells from exact distances at their centres.
+
+    Args:
+        distance: The exact distance object (robot + scene + backend).
+        bound: The displacement bound (kind ``global`` / ``joint`` / ``link``).
+    """
+
+    def __init__(self, distance: ExactDistance, bound: DisplacementBound) -> None:
+        self.distance = distance
+        self.bound = bound
+        self.robot = distance.robot
+        self.depth_exact = distance.backend.depth_exact
+        self.tol = distance.tolerance
+
+    @property
+    def queries(self) -> int:
+        return self.distance.queries
+
+    def certify_boxes(self, centres: np.ndarray, halves: np.ndarray) -> CellBatch:
+        """Labels of the cells ``prod_j [c_j - h_j, c_j + h_j]``, one distance query per cell."""
+        centres = np.asarray(centres, dtype=np.float64).reshape(-1, self.robot.n)
+        halves = np.broadcast_to(np.asarray(halves, dtype=np.float64), centres.shape)
+        D = self.distance.pair_distances_batch(centres)
+        B = self.bound.pair_bounds(halves)
+        labels = classify_cells(D, B, self.tol, self.depth_exact)
+        margin = certified_margin(D, B, self.tol)
+        dmin = D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
+        return CellBatch(labels, margin, dmin)
+
+
+class CertifiedMap(ABC):
+    """The query API shared by grids, trees and coverings.
+
+    Configurations are planning coordinates (n,) or (m, n); continuous joints are wrapped into
+    [-pi, pi) before lookup. A configuration outside the map's box is UNKNOWN.
+    """
+
+    robot = None  # set by subclasses
+
+    @abstractmethod
+    def labels(self, Q: np.ndarray) -> np.ndarray:
+        """Labels (m,) uint8 of configurations Q (m, n)."""
+
+    @abstractmethod
+    def clearances(self, Q: np.ndarray) -> np.ndarray:
+        """Certified lower bound [m] on workspace distance at each configuration (m,); -inf where
+        nothing is certified."""
+
+    @abstractmethod
+    def volume_fractions(self) -> VolumeFractions:
+        """Certified free / occupied / unknown fractions of the box and the queries spent."""
+
+    @property
+    @abstractmethod
+    def queries(self) -> int:
+        """Distance queries spent so far."""
+
+    def label(self, q: np.ndarray) -> Label:
+        return Label(int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]))
+
+    def clearance(self, q: np.ndarray) -> float:
+        return float(self.clearances(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
+
+    def is_free_inner(self, q: np.ndarray) -> bool:
+        """True when q is certified collision-free (inside the inner approximation)."""
+        return self.label(q) == Label.FREE
+
+    def is_free_outer(self, q: np.ndarray) -> bool:
+        """True unless q is certified in collision (inside the outer approximation)."""
+        return self.label(q) != Label.OCCUPIED
