@@ -134,3 +134,16 @@ class CertifiedMap(ABC):
     def is_free_outer(self, q: np.ndarray) -> bool:
         """True unless q is certified in collision (inside the outer approximation)."""
         return self.label(q) != Label.OCCUPIED
+
+    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True when every point of the segment qa -> qb (the short way round on continuous
+        joints) lies in FREE cells: exact traversal of the cells it passes through, no sampling."""
+        raise NotImplementedError(f"{type(self).__name__} has no segment walk")
+
+    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True when no point of the segment qa -> qb lies in an OCCUPIED cell (exact traversal)."""
+        raise NotImplementedError(f"{type(self).__name__} has no segment walk")
+
+    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The map's cells as ``(lower (m, n), upper (m, n), label (m,) uint8)`` (cell export)."""
+        raise NotImplementedError(f"{type(self).__name__} has no cells")
