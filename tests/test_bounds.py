@@ -1,0 +1,132 @@
+"""The displacement bounds: constants, soundness against sampling and finite differences, order."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cspace_ompl.bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, certify_segment_pairs,
+                                classify_cells, joint_radii, sampled_max_displacement)
+from cspace_ompl.distance import ExactDistance, build_pairs
+from cspace_ompl.robot import load_robot
+from cspace_ompl.scene import Obstacle, Scene
+
+ROBOTS = ["configs/robots/planar_2r.yaml", "configs/robots/planar_3r.yaml",
+          "configs/robots/disk.yaml", "panda_collision", "ur5"]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return load_robot(request.param)
+
+
+def test_2r_constants_match_the_errata():
+    r = load_robot("configs/robots/planar_2r.yaml")
+    R = joint_radii(r)
+    np.testing.assert_allclose(R, [[1.0, 0.0], [1.7, 0.7]])
+    b = DisplacementBound.build(r, build_pairs(r, Scene(())), "global")
+    assert b.L == pytest.approx(math.sqrt(1.7 ** 2 + 0.7 ** 2))  # not l1 + l2 = 1.7
+
+
+def test_disk_prismatic_radius_is_one():
+    r = load_robot("configs/robots/disk.yaml")
+    np.testing.assert_allclose(joint_radii(r), [[1.0, 1.0]])
+
+
+def _probe_world(robot, q):
+    from cspace_ompl.bounds import _probe_points, _world_points
+
+    local = [_probe_points(g.geometry) for g in robot.geom_model.geometryObjects]
+    return _world_points(robot, q, local)
+
+
+def test_point_speed_never_exceeds_joint_radius(robot):
+    """Finite differences: moving joint j by eps moves no probe point by more than R[g, j] eps."""
+    rng = np.random.default_rng(7)
+    R = joint_radii(robot)
+    eps = 1e-6
+    worst = 0.0
+    for _ in range(30):
+        q = rng.uniform(robot.lower, robot.upper)
+        base = _probe_world(robot, q)
+        for j in range(robot.n):
+            dq = np.zeros(robot.n)
+            dq[j] = eps
+            moved = _probe_world(robot, q + dq)
+            for g, (a, b) in enumerate(zip(base, moved)):
+                speed = float(np.max(np.linalg.norm(b - a, axis=1))) / eps
+                assert speed <= R[g, j] * (1 + 1e-4) + 1e-6, (g, j, speed, R[g, j])
+                if R[g, j] > 0:
+                    worst = max(worst, speed / R[g, j])
+    print(f"{robot.name}: largest speed / R ratio {worst:.3f}")
+
+
+def test_sampled_displacement_within_rho(robot):
+    rng = np.random.default_rng(3)
+    R = joint_radii(robot)
+    ratios = []
+    for _ in range(15):
+        c = rng.uniform(robot.lower, robot.upper)
+        h = rng.uniform(0.005, 0.25, robot.n) * (robot.upper - robot.lower) / 2
+        found = sampled_max_displacement(robot, c, h, 40, rng)
+        rho = R @ h
+        assert np.all(found <= rho + 1e-9), (found, rho)
+        moved = rho > 0
+        ratios.extend((found[moved] / rho[moved]).tolist())
+    print(f"{robot.name}: tightness (sampled max displacement / rho) median {np.median(ratios):.2f}, "
+          f"max {np.max(ratios):.2f}")
+
+
+def test_link_joint_global_order():
+    r = load_robot("panda_collision")
+    pairs = build_pairs(r, Scene((Obstacle("b", "box", (0.5, 0.5, 0.5), (0.6, 0, 0.3)),)))
+    rng = np.random.default_rng(0)
+    dq = rng.uniform(0, 0.3, (200, r.n))
+    bl = DisplacementBound.build(r, pairs, "link").pair_bounds(dq)
+    bj = DisplacementBound.build(r, pairs, "joint").pair_bounds(dq)
+    bg = DisplacementBound.build(r, pairs, "global").pair_bounds(dq)
+    assert np.all(bl <= bj + 1e-12) and np.all(bj <= bg + 1e-12)
+
+
+def test_pair_distance_is_lipschitz_under_the_bound():
+    """The property the certificates rest on: |D_p(q) - D_p(c)| <= B_p(|q - c|) (+ tolerance),
+    for obstacle and self-collision pairs of panda_collision (convex: signed distances)."""
+    r = load_robot("panda_collision")
+    scene = Scene((Obstacle("table", "box", (1.0, 1.2, 0.05), (0.55, 0.0, 0.25)),
+                   Obstacle("ball", "sphere", (0.1,), (0.4, 0.35, 0.6)),
+                   Obstacle("post", "cylinder", (0.05, 0.8), (0.3, -0.4, 0.4))))
+    exact = ExactDistance(r, scene, "coal")
+    bound = DisplacementBound.build(r, exact.pairs, "link")
+    exact_mask = exact.backend.depth_exact
+    rng = np.random.default_rng(11)
+    C = rng.uniform(r.lower, r.upper, (40, r.n))
+    H = rng.uniform(0.0, 0.15, (40, r.n))
+    Dc = exact.pair_distances_batch(C)
+    for k in range(len(C)):
+        Q = C[k] + rng.uniform(-1, 1, (25, r.n)) * H[k]
+        Dq = exact.pair_distances_batch(Q)
+        B = bound.pair_bounds(np.abs(Q - C[k]))
+        tol = 2 * exact.tolerance
+        assert np.all(Dq >= Dc[k] - B - tol)
+        assert np.all((Dq <= Dc[k] + B + tol) | ~exact_mask)
+
+
+def test_classify_cells_rules():
+    D = np.array([[0.5, 0.3], [-0.5, 0.3], [-0.5, 0.3], [0.05, 0.3]])
+    B = np.full((4, 2), 0.1)
+    exact = np.array([True, True])
+    labels = classify_cells(D, B, 1e-9, exact)
+    assert labels.tolist() == [FREE, OCCUPIED, OCCUPIED, UNKNOWN]
+    # without a true penetration depth a cell is never OCCUPIED
+    labels = classify_cells(D, B, 1e-9, np.array([False, True]))
+    assert labels.tolist() == [FREE, UNKNOWN, UNKNOWN, UNKNOWN]
+
+
+def test_segment_certificate_rule():
+    Da = np.array([[0.2, 0.5]])
+    Db = np.array([[0.2, 0.5]])
+    assert certify_segment_pairs(Da, Db, np.array([[0.39, 0.9]]), 0.0)[0]
+    assert not certify_segment_pairs(Da, Db, np.array([[0.41, 0.9]]), 0.0)[0]
+    assert not certify_segment_pairs(-Da, Db, np.array([[0.0, 0.0]]), 0.0)[0]
