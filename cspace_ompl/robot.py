@@ -287,7 +287,7 @@ def load_robot(
 
 
 def _build_urdf(path: Path) -> tuple[Any, Any]:
-    package_dirs = [str(p) for p in list(path.resolve().parents)[:4]]
+    package_dirs = [str(p) for p in path.resolve().parents]
     try:
         model = pin.buildModelFromUrdf(str(path))
         gm = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION, package_dirs=package_dirs)
