@@ -1,0 +1,547 @@
+"""Uniform grids: the planning box cut into N_1 x ... x N_n equal closed cells, each certified once.
+
+Cells. With the planning box [a, b] = prod_j [a_j, b_j] (``robot.lower``, ``robot.upper``) and
+h_j = (b_j - a_j) / N_j, cell k (an integer vector, 0 <= k_j < N_j) is the closed box
+``V_k = prod_j [a_j + k_j h_j, a_j + (k_j + 1) h_j]``, centre ``a + (k + 1/2) h``, half-widths h / 2.
+These cells partition the box (they overlap only on shared faces); they are NOT the
+``linspace(a, b, N)`` samples of the seed lesson (ERRATA item 3). Cells are stored flattened in
+C order: flat index ``sum_j k_j * stride_j`` with ``stride_{n-1} = 1``.
+
+Certification. Each cell costs one distance query at its centre: :meth:`Certifier.certify_boxes`
+applies the displacement bound of :mod:`cspace_ompl.bounds` to the half-widths
+
+    delta_j = (h_j / 2) * (1 + INFLATION),   INFLATION = 1e-6,
+
+i.e. to a box slightly larger than V_k. The label proven for that box holds on every point of it,
+hence on all of the closed cell V_k with room to spare: the inflated boxes of neighbouring cells
+overlap by INFLATION * h_j / 2 beyond each shared face. That overlap (5e-7 cells) is many orders of
+magnitude wider than the floating-point error (~1e-15 cells) of computing a centre
+``a + (k + 1/2) h`` or an index ``floor((q - a) / h)``, so no rounding in the centre, the index
+computation or the segment walk can place a configuration in a cell whose certificate does not
+cover it. The cost is a relative 1e-6 increase of each cell's displacement bound: invisible in the
+certified volume.
+
+Which cell answers for q (boundary rule). A configuration on a shared face or corner lies in
+several closed cells. A FREE certificate proves *every* configuration of the (inflated) closed
+cell collision-free, so if ANY cell containing q is FREE, q is certified free; likewise if any
+cell containing q is OCCUPIED, q is certified in collision. (A point cannot honestly be in both a
+FREE and an OCCUPIED cell; if a defective map ever said so, the point is reported UNKNOWN.) The
+"least favourable" rule (FREE only if all containing cells are FREE) would also be sound, but it
+would throw away certificates that do apply. The lookup therefore takes the floor cell
+``k = floor((q - a) / h)`` (clamped into the box) and, only when q is within ``NEAR = INFLATION / 5``
+cells of a face (so certainly inside the neighbour's inflated box too), also the neighbours across
+that face, and combines their labels as above. Configurations outside the box by more than NEAR
+cells (on non-wrapping joints) are UNKNOWN. Continuous joints are wrapped into [-pi, pi) first;
+their first and last cells are neighbours (the robot is 2 pi periodic in such a joint, so a
+certificate for the box [pi - h, pi + eps] covers [-pi, -pi + eps] as well).
+
+Segments. :meth:`UniformGrid.segment_in_inner` walks the cells the straight segment passes
+through (an n-dimensional Amanatides & Woo traversal in cell units, continuous joints the short way
+round on an unbounded periodic lattice, so crossing +-pi needs no special case). Between two
+consecutive face crossings the segment stays in one closed cell; a crossing point lies in the cells
+on both sides. When several faces are crossed at (numerically) the same parameter the segment goes
+through an edge or corner; the inner test then also requires every cell touching that edge or
+corner to be FREE (conservative: never returns True in doubt), while the outer test only looks at
+the cells the segment certainly enters (never returns False in doubt).
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, MapFileError, MapMismatch
+from .cells import Certifier, CertifiedMap, Label, VolumeFractions
+
+logger = logging.getLogger(__name__)
+
+#: Relative inflation of the half-widths handed to the certifier (module docstring).
+INFLATION = 1e-6
+
+#: Default number of cells certified per call of ``certify_boxes``.
+DEFAULT_BATCH = 4096
+
+#: Largest grid accepted (cells); beyond this the arrays alone need gigabytes.
+MAX_CELLS = 1 << 28
+
+#: Two face crossings of a segment closer than this (in the segment parameter s in [0, 1]) are
+#: treated as one crossing of an edge or corner.
+TIE = 1e-10
+
+_U, _F, _O = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCUPIED)
+_TWO_PI = 2.0 * math.pi
+
+
+def _combine(labels: Sequence[int]) -> int:
+    """Label of a point lying in closed cells with these labels (module docstring, boundary rule)."""
+    free = _F in labels
+    occ = _O in labels
+    if free and not occ:
+        return _F
+    if occ and not free:
+        return _O
+    return _U
+
+
+class UniformGrid(CertifiedMap):
+    """A uniform grid of certified closed cells over the planning box.
+
+    Build it with :meth:`start` + :meth:`build_step` (resumable), or :meth:`build` in one go.
+
+    Attributes:
+        robot: The robot the map is for.
+        lower, upper: The planning box (n,) [rad or m] (``robot.lower``, ``robot.upper``).
+        resolution: Cells per joint (n,).
+        h: Cell widths (n,) [rad or m].
+        bound_kind: ``"global"``, ``"joint"`` or ``"link"``.
+        labels_flat: (prod N,) uint8 :class:`Label` per cell, C order (UNKNOWN until certified).
+        margins: (prod N,) float64 certified clearance lower bound [m] valid on the whole cell
+            (-inf until certified).
+    """
+
+    kind = "grid"
+
+    def __init__(self, certifier: Certifier | None, robot, resolution: np.ndarray,
+                 lower: np.ndarray, upper: np.ndarray, bound_kind: str, labels: np.ndarray,
+                 margins: np.ndarray, next_cell: int, batch: int = DEFAULT_BATCH,
+                 inflation: float = INFLATION) -> None:
+        self.certifier = certifier
+        self.robot = robot
+        self.resolution = np.asarray(resolution, dtype=np.int64)
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.bound_kind = str(bound_kind)
+        self.labels_flat = labels
+        self.margins = margins
+        self.next_cell = int(next_cell)
+        self.batch = int(batch)
+        self.inflation = float(inflation)
+        self.near = self.inflation / 5.0
+        n = self.resolution.shape[0]
+        self.n = n
+        self.h = (self.upper - self.lower) / self.resolution
+        self.total = int(np.prod(self.resolution))
+        self.shape = tuple(int(x) for x in self.resolution)
+        self.strides = np.array([int(np.prod(self.resolution[j + 1:])) for j in range(n)],
+                                dtype=np.int64)
+        self.wraps = np.asarray(robot.wraps, dtype=bool)
+        # Plain-Python copies for the scalar lookup path (no numpy per call).
+        self._dims = tuple(
+            (bool(self.wraps[j]), float(self.lower[j]), float(self.h[j]), int(self.resolution[j]),
+             int(self.strides[j]))
+            for j in range(n)
+        )
+        self._bytes: bytes | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def start(cls, certifier: Certifier, resolution: int | Sequence[int] | None = None,
+              batch: int = DEFAULT_BATCH) -> "UniformGrid":
+        """An empty grid (every cell UNKNOWN) ready for :meth:`build_step`.
+
+        Args:
+            certifier: Exact distance + displacement bound of the robot and scene.
+            resolution: Cells per joint: one int for all joints or one per joint (default:
+                :func:`default_resolution`).
+            batch: Cells per ``certify_boxes`` call (memory vs. call overhead; results do not
+                depend on it).
+        """
+        robot = certifier.robot
+        n = robot.n
+        if resolution is None:
+            resolution = default_resolution(n)
+        res = np.atleast_1d(np.asarray(resolution))
+        if res.shape == (1,) and n > 1:
+            res = np.repeat(res, n)
+        if res.shape != (n,) or not np.all(np.equal(np.mod(res, 1), 0)) or np.any(res < 1):
+            raise ConfigError("<argument>", "resolution",
+                              f"expected a positive integer or {n} positive integers "
+                              f"(one per joint: {', '.join(robot.joint_names)}), got {resolution!r}")
+        res = res.astype(np.int64)
+        total = int(np.prod(res.astype(object)))
+        if total > MAX_CELLS:
+            raise ConfigError("<argument>", "resolution",
+                              f"{'x'.join(map(str, res))} = {total} cells is more than the "
+                              f"{MAX_CELLS} a grid may hold; use the adaptive tree for this robot")
+        if batch < 1:
+            raise ConfigError("<argument>", "batch", "must be a positive integer")
+        labels = np.zeros(total, dtype=np.uint8)
+        margins = np.full(total, -np.inf)
+        return cls(certifier, robot, res, robot.lower, robot.upper, certifier.bound.kind, labels,
+                   margins, 0, batch)
+
+    @classmethod
+    def build(cls, certifier: Certifier, resolution: int | Sequence[int] | None = None,
+              batch: int = DEFAULT_BATCH) -> "UniformGrid":
+        """Start and finish a grid in one call."""
+        grid = cls.start(certifier, resolution, batch)
+        while not grid.build_step(1 << 30):
+            pass
+        return grid
+
+    def build_step(self, max_queries: int) -> bool:
+        """Certify up to ``max_queries`` more cells (C order); True when every cell is done."""
+        if self.next_cell >= self.total:
+            return True
+        if self.certifier is None:
+            raise MapFileError("this grid was loaded without a certifier and cannot be built further")
+        stop = min(self.total, self.next_cell + max(0, int(max_queries)))
+        half = (self.h / 2.0) * (1.0 + self.inflation)
+        while self.next_cell < stop:
+            i0 = self.next_cell
+            i1 = min(stop, i0 + self.batch)
+            centres = self.centres(np.arange(i0, i1, dtype=np.int64))
+            res = self.certifier.certify_boxes(centres, half)
+            self.labels_flat[i0:i1] = res.labels
+            self.margins[i0:i1] = res.margin
+            self.next_cell = i1
+        self._bytes = None
+        return self.next_cell >= self.total
+
+    def build_progress(self) -> tuple[int, int]:
+        """(cells certified, cells in total)."""
+        return self.next_cell, self.total
+
+    @property
+    def complete(self) -> bool:
+        return self.next_cell >= self.total
+
+    # ------------------------------------------------------------------ geometry of cells
+    def cell_index(self, flat: np.ndarray) -> np.ndarray:
+        """Integer cell coordinates (m, n) of flat indices (m,)."""
+        return np.stack(np.unravel_index(np.asarray(flat, dtype=np.int64), self.shape), axis=-1)
+
+    def centres(self, flat: np.ndarray) -> np.ndarray:
+        """Cell centres (m, n) ``a + (k + 1/2) h`` of flat indices (m,)."""
+        k = self.cell_index(flat)
+        return self.lower + (k + 0.5) * self.h
+
+    def cell_bounds(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Closed cell boxes ``(a + k h, a + (k + 1) h)``, each (m, n), of flat indices (m,)."""
+        k = self.cell_index(flat)
+        return self.lower + k * self.h, self.lower + (k + 1) * self.h
+
+    def labels_array(self) -> np.ndarray:
+        """Labels reshaped to the grid, shape ``resolution`` (a view)."""
+        return self.labels_flat.reshape(self.shape)
+
+    # ------------------------------------------------------------------ point lookup
+    def _candidates(self, Q: np.ndarray) -> tuple[np.ndarray, dict[int, list[int]]]:
+        """Cells whose certificates cover each configuration.
+
+        Returns:
+            primary: (m,) flat index of the floor cell, -1 outside the box.
+            extra: row -> every covering cell (primary included) for the rare rows within NEAR of
+                a face; rows not in it are covered by ``primary`` alone.
+        """
+        Q = self.robot.wrap(np.asarray(Q, dtype=np.float64).reshape(-1, self.n))
+        t = (Q - self.lower) / self.h
+        N = self.resolution
+        inside = np.all((t >= -self.near) & (t <= N + self.near), axis=1)
+        with np.errstate(invalid="ignore"):
+            tf = np.floor(np.where(np.isfinite(t), t, 0.0))
+        k = tf.astype(np.int64)
+        frac = t - tf
+        lo_face = frac < self.near
+        hi_face = frac > 1.0 - self.near
+        w = self.wraps
+        k = np.where(w, np.mod(k, N), np.clip(k, 0, N - 1))
+        primary = np.where(inside, k @ self.strides, -1)
+        extra: dict[int, list[int]] = {}
+        rows = np.flatnonzero(inside & np.any(lo_face | hi_face, axis=1))
+        for r in rows:
+            options = []
+            for j in range(self.n):
+                kj = int(k[r, j])
+                opts = {kj}
+                Nj = int(N[j])
+                # The neighbour across a face whose inflated box provably contains q.
+                for flag, nb in ((lo_face[r, j], int(tf[r, j]) - 1), (hi_face[r, j], int(tf[r, j]) + 1)):
+                    if not flag:
+                        continue
+                    if w[j]:
+                        opts.add(nb % Nj)
+                    elif 0 <= nb < Nj:
+                        opts.add(nb)
+                options.append(sorted(opts))
+            extra[int(r)] = [int(np.dot(c, self.strides)) for c in itertools.product(*options)]
+        return primary, extra
+
+    def labels(self, Q: np.ndarray) -> np.ndarray:
+        """Certified labels (m,) uint8 of configurations Q (m, n) (boundary rule: module docstring)."""
+        primary, extra = self._candidates(Q)
+        out = np.where(primary >= 0, self.labels_flat[np.maximum(primary, 0)], _U).astype(np.uint8)
+        for r, cells in extra.items():
+            out[r] = _combine([int(self.labels_flat[c]) for c in cells])
+        return out
+
+    def clearances(self, Q: np.ndarray) -> np.ndarray:
+        """Certified lower bound [m] on the workspace distance at each configuration, (m,).
+
+        The margin of a FREE cell bounds the distance from below on its whole (inflated) box, so
+        the largest margin among the FREE cells containing q is a valid bound; -inf elsewhere.
+        """
+        primary, extra = self._candidates(Q)
+        p = np.maximum(primary, 0)
+        ok = (primary >= 0) & (self.labels_flat[p] == _F)
+        out = np.where(ok, self.margins[p], -np.inf)
+        for r, cells in extra.items():
+            free = [float(self.margins[c]) for c in cells if self.labels_flat[c] == _F]
+            out[r] = max(free) if free and _combine([int(self.labels_flat[c]) for c in cells]) == _F \
+                else -np.inf
+        return out
+
+    def label_of(self, q: Sequence[float]) -> int:
+        """Label (int) of one configuration, in plain Python arithmetic (no numpy per call).
+
+        Same answer as ``labels(q)``; this is the path for per-state validity checkers.
+        """
+        lab = self._bytes
+        if lab is None:
+            lab = self._bytes = self.labels_flat.tobytes()
+        near = self.near
+        flat = 0
+        for x, (wrap, a, h, N, stride) in zip(q, self._dims):
+            if wrap:
+                x = (x + math.pi) % _TWO_PI - math.pi
+            t = (x - a) / h
+            if not (-near <= t <= N + near):
+                return _U  # outside the box, or NaN
+            k = math.floor(t)
+            f = t - k
+            if f < near or f > 1.0 - near:
+                return int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
+            if k >= N:
+                k = 0 if wrap else N - 1
+            elif k < 0:
+                k = N - 1 if wrap else 0
+            flat += k * stride
+        return lab[flat]
+
+    def is_free_inner(self, q) -> bool:
+        return self.label_of(q) == _F
+
+    def is_free_outer(self, q) -> bool:
+        return self.label_of(q) != _O
+
+    def label(self, q) -> Label:
+        return Label(self.label_of(np.asarray(q, dtype=np.float64).reshape(-1).tolist()))
+
+    # ------------------------------------------------------------------ volumes
+    def volume_fractions(self) -> VolumeFractions:
+        """Cells have equal volume, so fractions are cell counts over the total."""
+        counts = np.bincount(self.labels_flat, minlength=3)
+        tot = float(self.total)
+        return VolumeFractions(float(counts[_F]) / tot, float(counts[_O]) / tot,
+                               float(counts[_U]) / tot, self.queries)
+
+    @property
+    def queries(self) -> int:
+        """Distance queries spent: one per certified cell."""
+        return self.next_cell
+
+    # ------------------------------------------------------------------ segments
+    def _segment_units(self, qa, qb) -> tuple[list[float], list[float]]:
+        """Start (cell units) and displacement (cell units) of the segment qa -> qb."""
+        qa = np.asarray(qa, dtype=np.float64).reshape(self.n)
+        qb = np.asarray(qb, dtype=np.float64).reshape(self.n)
+        d = self.robot.difference(qa, qb)
+        p0 = self.robot.wrap(qa)
+        return ((p0 - self.lower) / self.h).tolist(), (d / self.h).tolist()
+
+    def _walk(self, t0: list[float], dt: list[float]) -> Iterator[tuple[int, bool]]:
+        """Flat indices of the cells met by the segment t0 + s dt, s in [0, 1] (cell units).
+
+        Yields ``(flat, main)``: ``main`` cells contain a piece of the segment; non-main cells are
+        the extra cells touching an edge or corner the segment passes through (or within TIE of).
+        Non-wrapping coordinates must lie in [-NEAR, N + NEAR] at both ends (callers clip); indices
+        are clamped into the box there, which is sound because the clamped part of the segment is
+        within NEAR cells of the box face, inside the inflated boundary cell.
+        """
+        n = self.n
+        dims = self._dims
+        cur: list[int] = []
+        step: list[int] = []
+        s: list[float] = []
+        for j in range(n):
+            x, v = t0[j], dt[j]
+            k = math.floor(x)
+            if v < 0 and k == x:
+                k -= 1  # on a face and moving down: the segment lives in the cell below
+            cur.append(k)
+            if v > 0:
+                step.append(1)
+                s.append((k + 1 - x) / v)
+            elif v < 0:
+                step.append(-1)
+                s.append((k - x) / v)
+            else:
+                step.append(0)
+                s.append(math.inf)
+
+        def flat_of(c: Sequence[int]) -> int:
+            f = 0
+            for kj, (wrap, _a, _h, N, stride) in zip(c, dims):
+                if wrap:
+                    kj %= N
+                elif kj >= N:
+                    kj = N - 1
+                elif kj < 0:
+                    kj = 0
+                f += kj * stride
+            return f
+
+        yield flat_of(cur), True
+        while True:
+            s_min = min(s)
+            if s_min >= 1.0:
+                return
+            J = [j for j in range(n) if s[j] <= s_min + TIE and s[j] < 1.0]
+            if len(J) > 1:
+                for size in range(1, len(J)):
+                    for sub in itertools.combinations(J, size):
+                        c = list(cur)
+                        for j in sub:
+                            c[j] += step[j]
+                        yield flat_of(c), False
+            for j in J:
+                cur[j] += step[j]
+                nxt = cur[j] + 1 if step[j] > 0 else cur[j]
+                s[j] = (nxt - t0[j]) / dt[j]
+            yield flat_of(cur), True
+
+    def _clip(self, t0: list[float], dt: list[float]) -> tuple[float, float] | None:
+        """Parameter range [s0, s1] of the segment inside the box on non-wrapping joints."""
+        s0, s1 = 0.0, 1.0
+        for j, (wrap, _a, _h, N, _stride) in enumerate(self._dims):
+            if wrap:
+                continue
+            x, v = t0[j], dt[j]
+            if v == 0.0:
+                if not (-self.near <= x <= N + self.near):
+                    return None
+                continue
+            ta, tb = (0.0 - x) / v, (N - x) / v
+            if ta > tb:
+                ta, tb = tb, ta
+            s0, s1 = max(s0, ta), min(s1, tb)
+            if s0 > s1:
+                return None
+        return s0, s1
+
+    def _inside(self, t: Sequence[float]) -> bool:
+        return all(wrap or (-self.near <= x <= N + self.near)
+                   for x, (wrap, _a, _h, N, _s) in zip(t, self._dims))
+
+    def segment_in_inner(self, qa, qb) -> bool:
+        """True when every point of the closed segment qa -> qb lies in a FREE cell.
+
+        Continuous joints go the short way round (``robot.difference``); no sampling: the walk
+        visits every cell the segment passes through (module docstring for edges and corners).
+        """
+        t0, dt = self._segment_units(qa, qb)
+        t1 = [x + v for x, v in zip(t0, dt)]
+        if not (self._inside(t0) and self._inside(t1)):
+            return False  # the box is convex on non-wrapping joints: part of it is outside
+        lab = self.labels_flat
+        for flat, _main in self._walk(t0, dt):
+            if lab[flat] != _F:
+                return False
+        return True
+
+    def segment_in_outer(self, qa, qb) -> bool:
+        """True when no point of the segment qa -> qb lies in an OCCUPIED cell (outside the box
+        there are no cells, hence no OCCUPIED ones)."""
+        t0, dt = self._segment_units(qa, qb)
+        rng = self._clip(t0, dt)
+        if rng is None:
+            return True
+        s0, s1 = rng
+        if s0 > 0.0 or s1 < 1.0:
+            t0 = [x + s0 * v for x, v in zip(t0, dt)]
+            dt = [(s1 - s0) * v for v in dt]
+        lab = self.labels_flat
+        for flat, main in self._walk(t0, dt):
+            if main and lab[flat] == _O:
+                return False
+        return True
+
+    def segment_cells(self, qa, qb) -> np.ndarray:
+        """Flat indices of the cells the segment passes through, in order (main cells only)."""
+        t0, dt = self._segment_units(qa, qb)
+        return np.array([f for f, main in self._walk(t0, dt) if main], dtype=np.int64)
+
+    # ------------------------------------------------------------------ cells and storage
+    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every cell's closed box and label: ``(lower (m, n), upper (m, n), label (m,))``."""
+        flat = np.arange(self.total, dtype=np.int64)
+        lo, hi = self.cell_bounds(flat)
+        return lo, hi, self.labels_flat.copy()
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Full state, including the build position, as plain numeric / unicode arrays."""
+        return {
+            "kind": np.array(self.kind),
+            "resolution": self.resolution.copy(),
+            "lower": self.lower.copy(),
+            "upper": self.upper.copy(),
+            "bound_kind": np.array(self.bound_kind),
+            "labels": self.labels_flat.copy(),
+            "margins": self.margins.copy(),
+            "next_cell": np.array(self.next_cell, dtype=np.int64),
+            "batch": np.array(self.batch, dtype=np.int64),
+            "inflation": np.array(self.inflation, dtype=np.float64),
+            "joint_names": np.array(self.robot.joint_names, dtype=np.str_),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier | None) -> "UniformGrid":
+        """Rebuild a grid from :meth:`to_arrays`; ``certifier`` continues an unfinished build."""
+        required = ("resolution", "lower", "upper", "bound_kind", "labels", "margins", "next_cell")
+        missing = [k for k in required if k not in arrays]
+        if missing:
+            raise MapFileError(f"grid map is missing arrays: {', '.join(missing)}")
+        if certifier is None:
+            raise MapFileError("a grid needs the robot's certifier to be rebuilt")
+        robot = certifier.robot
+        res = np.asarray(arrays["resolution"])
+        if res.dtype.kind not in "iu" or res.shape != (robot.n,) or np.any(res < 1):
+            raise MapFileError(f"grid resolution {res.tolist()} does not fit a {robot.n}-joint robot")
+        total = int(np.prod(res.astype(object)))
+        labels = np.asarray(arrays["labels"])
+        margins = np.asarray(arrays["margins"])
+        if labels.dtype != np.uint8 or labels.shape != (total,) or np.any(labels > 2):
+            raise MapFileError(f"grid labels must be {total} uint8 values in 0..2")
+        if margins.dtype != np.float64 or margins.shape != (total,):
+            raise MapFileError(f"grid margins must be {total} float64 values")
+        lower = np.asarray(arrays["lower"], dtype=np.float64)
+        upper = np.asarray(arrays["upper"], dtype=np.float64)
+        if lower.shape != (robot.n,) or upper.shape != (robot.n,):
+            raise MapFileError("grid box has the wrong number of joints")
+        if not (np.array_equal(lower, robot.lower) and np.array_equal(upper, robot.upper)):
+            raise MapMismatch("planning box", f"{robot.lower.tolist()}..{robot.upper.tolist()}",
+                              f"{lower.tolist()}..{upper.tolist()}")
+        next_cell = int(arrays["next_cell"])
+        if not 0 <= next_cell <= total:
+            raise MapFileError(f"grid build position {next_cell} is outside 0..{total}")
+        bound_kind = str(arrays["bound_kind"])
+        if bound_kind != certifier.bound.kind:
+            raise MapMismatch("bound", bound_kind, certifier.bound.kind)
+        batch = int(arrays["batch"]) if "batch" in arrays else DEFAULT_BATCH
+        inflation = float(arrays["inflation"]) if "inflation" in arrays else INFLATION
+        if not 0.0 < inflation < 1e-3:
+            raise MapFileError(f"grid inflation {inflation} is outside (0, 1e-3)")
+        return cls(certifier, robot, res.astype(np.int64), lower, upper, bound_kind,
+                   labels.copy(), margins.copy(), next_cell, batch, inflation)
+
+
+def default_resolution(n: int) -> int:
+    """A grid size that keeps the cell count near a few hundred thousand for n joints."""
+    return {1: 1024, 2: 256, 3: 64, 4: 24, 5: 12, 6: 8}.get(n, 6)
+
+
+__all__ = ["DEFAULT_BATCH", "INFLATION", "UniformGrid", "default_resolution"]
