@@ -1,0 +1,834 @@
+"""Adaptive cell tree: certify coarse boxes, split the undecided ones (the seed's Problem 5).
+
+A :class:`CellTree` starts from a coarse uniform grid of *root* boxes over the planning box
+(``initial_resolution`` cells per joint) and certifies every box with one exact distance query at
+its centre (:meth:`~cspace_ompl.maps.cells.Certifier.certify_boxes`: FREE when every pair has
+``D - tol > B_pair(delta)``, OCCUPIED when a convex pair has ``-D - tol > B_pair(delta)``; proofs
+in :mod:`cspace_ompl.bounds`). A box that stays UNKNOWN is split and its children are certified,
+until each box is certified or its *weighted radius* is at most ``r_min``.
+
+Weighted radius. For a box with half-widths delta (delta_j [rad or m]) and the bound's joint
+weights w_j = max over pairs of the pair coefficients [m/rad or m/m]
+(:meth:`~cspace_ompl.bounds.DisplacementBound.joint_weights`),
+
+    rho = sum_j w_j delta_j   [m]
+
+bounds how far any robot point can move while q ranges over the box (``global`` bound: w = Rj,
+and then rho >= L |delta|_2 too). ``r_min`` is a threshold on rho in metres: an UNKNOWN box with
+rho <= r_min is never split again. It is therefore the workspace resolution of the map: the
+UNKNOWN boxes that remain are within roughly r_min of an obstacle boundary.
+
+Split rule. ``split="binary"`` halves a box along the joint with the largest w_j delta_j (ties:
+the lowest joint index), the joint contributing most to rho; ``split="full"`` (n <= 3 only)
+halves every joint at once into 2^n children. Both split at the box centre, so every face of
+every box is a root-grid edge or a centre of an ancestor.
+
+Order of refinement (``start`` with a ``budget``). Pending UNKNOWN boxes wait in a priority queue
+keyed by (-volume, node index): the largest box is split first, ties go to the older node. The
+result is defined by this *sequential* order. Batches are taken only as a prefix of it: every box
+whose volume is at least 1/m of the current largest (m = children per split, with a 1e-9 relative
+margin) is split before any child of the batch could be, because a child has volume 1/m of its
+parent and a younger index. So ``build_step(k)`` with any k, and any interruption/resume through
+:meth:`to_arrays`/:meth:`from_arrays`, yields the same tree, bit for bit, and a larger budget
+continues the sequence of a smaller one (certified volume is non-decreasing in the budget).
+
+Point lookup. Boxes are closed. A configuration on a split plane lies in both children; the
+lookup takes the *upper* child (coordinate >= split value), and the upper root at a root-grid
+edge. Either choice is sound: every certified label holds on the whole closed box. Continuous
+joints are wrapped into [-pi, pi) first; a configuration outside the planning box is UNKNOWN.
+
+Lazy mode (:meth:`CellTree.lazy`). Nothing is computed up front. A lookup that ends in an
+uncertified root certifies it (one query); a lookup that ends in an UNKNOWN leaf with
+rho > r_min splits it and certifies its children in one batched query (m configurations), and
+descends again, until its leaf is certified or small. Everything learned stays in the tree.
+
+Storage. The tree lives in flat arrays (one row per node: box, volume, label, margin, first
+child, split joint, split value), so :meth:`to_arrays` is a copy and a file round trip is exact.
+
+Floating point. Certification uses half-widths rounded *up* (``nextafter``) from the computed
+centre, so the certified box [c - h, c + h] contains the stored closed box. Segment walks follow
+the segment's floating-point parametrisation: its points are off the exact segment by a few ulps
+(~1e-16 rad), which moves robot points by ~1e-16 m, six orders below the backend tolerance.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+from bisect import bisect_right
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, MapFileError, MapMismatch
+from .cells import CertifiedMap, Certifier, Label, VolumeFractions
+
+log = logging.getLogger(__name__)
+
+_UNKNOWN, _FREE, _OCCUPIED = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCUPIED)
+
+#: Largest number of root boxes a tree may start from.
+MAX_ROOTS = 1 << 20
+
+#: Largest number of boxes split in one batched certification during a build.
+MAX_BATCH = 4096
+
+#: Relative margin on the batch threshold volume / m (see the module docstring).
+_BATCH_SLACK = 1e-9
+
+SPLITS = ("binary", "full")
+
+TWO_PI = 2.0 * math.pi
+
+
+# ====================================================================== segments and wrap-around
+def segment_pieces(robot, qa: np.ndarray, qb: np.ndarray
+                   ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+    """The segment qa -> qb (short way round on continuous joints) cut where it crosses +-pi.
+
+    Returns pieces ``(a, d, t0, t1)``: for t in [t0, t1] the configurations ``a + t d`` are the
+    segment's points with every continuous coordinate inside [-pi, pi] (``d`` is the same
+    ``robot.difference(qa, qb)`` for all pieces, ``a`` is ``wrap(qa)`` shifted by multiples of
+    2 pi on the joints already crossed). Zero-length pieces are dropped; the pieces cover [0, 1].
+    """
+    a = robot.wrap(np.asarray(qa, dtype=np.float64).reshape(-1))
+    d = robot.difference(a, np.asarray(qb, dtype=np.float64).reshape(-1))
+    wraps = robot.wraps
+    events: list[tuple[float, int, float]] = []
+    for j in np.flatnonzero(wraps):
+        dj, aj = float(d[j]), float(a[j])
+        if dj > 0.0:
+            t = (math.pi - aj) / dj
+            if t < 1.0:
+                events.append((t, int(j), -TWO_PI))
+        elif dj < 0.0:
+            t = (-math.pi - aj) / dj
+            if t < 1.0:
+                events.append((t, int(j), TWO_PI))
+    events.sort()
+    pieces = []
+    shift = np.zeros_like(a)
+    t_prev = 0.0
+    for t, j, s in events:
+        if t > t_prev:
+            pieces.append((a + shift, d, t_prev, t))
+        shift[j] += s
+        t_prev = max(t_prev, t)
+    if 1.0 > t_prev or not pieces:
+        pieces.append((a + shift, d, t_prev, 1.0))
+    return pieces
+
+
+def clip_to_box(a: np.ndarray, d: np.ndarray, t0: float, t1: float, lower: np.ndarray,
+                upper: np.ndarray, skip: np.ndarray) -> tuple[float, float]:
+    """Sub-interval of [t0, t1] where ``a + t d`` lies in the box on the joints not in ``skip``.
+
+    Returns (lo, hi) with lo > hi when the piece misses the box.
+    """
+    lo, hi = t0, t1
+    for j in range(a.shape[0]):
+        if skip[j]:
+            continue
+        aj, dj = float(a[j]), float(d[j])
+        if dj == 0.0:
+            if aj < lower[j] or aj > upper[j]:
+                return 1.0, 0.0
+            continue
+        ta, tb = (lower[j] - aj) / dj, (upper[j] - aj) / dj
+        if ta > tb:
+            ta, tb = tb, ta
+        lo, hi = max(lo, ta), min(hi, tb)
+    return lo, hi
+
+
+def _wrap_scalar(x: float) -> float:
+    return (x + math.pi) % TWO_PI - math.pi
+
+
+def map_identity(certifier: Certifier) -> dict[str, np.ndarray]:
+    """What a map was built for: robot and scene content hashes, bound kind, backend, tolerance."""
+    dist = certifier.distance
+    return {
+        "robot_hash": np.array(certifier.robot.content_hash()),
+        "scene_hash": np.array(dist.scene.content_hash()),
+        "bound_kind": np.array(certifier.bound.kind),
+        "backend": np.array(dist.name),
+        "tolerance": np.array(float(certifier.tol)),
+    }
+
+
+def check_identity(arrays: dict[str, np.ndarray], certifier: Certifier) -> None:
+    """Raise :class:`MapMismatch` when a stored map was built for something else.
+
+    A map certified with tolerance tol stays sound with any backend whose tolerance is <= tol.
+    """
+    mine = map_identity(certifier)
+    for key, what in (("robot_hash", "robot"), ("scene_hash", "scene"), ("bound_kind", "bound")):
+        if key in arrays and str(arrays[key]) != str(mine[key]):
+            raise MapMismatch(what, str(mine[key]), str(arrays[key]))
+    if "tolerance" in arrays and float(mine["tolerance"]) > float(arrays["tolerance"]):
+        raise MapMismatch("backend tolerance", f"<= {float(arrays['tolerance']):g} m",
+                          f"{float(mine['tolerance']):g} m ({mine['backend']})")
+
+
+def _need(arrays: dict[str, np.ndarray], key: str) -> np.ndarray:
+    if key not in arrays:
+        raise MapFileError(f"map arrays lack the field {key!r}")
+    return np.asarray(arrays[key])
+
+
+# ====================================================================== the tree
+class CellTree(CertifiedMap):
+    """An adaptive tree of certified boxes over the planning box.
+
+    Build with :meth:`start` + :meth:`build_step` (resumable), or use :meth:`lazy` and let the
+    lookups refine. Attributes ``robot``, ``lower (n,)``, ``upper (n,)`` (the planning box),
+    ``bound_kind``, ``weights (n,)`` [m/rad] (the joint weights w), ``r_min`` [m], ``split``,
+    ``budget`` (queries, or None) and ``refining`` (bool, settable: True makes lookups refine;
+    set by :meth:`lazy`).
+    """
+
+    kind = "tree"
+
+    # ------------------------------------------------------------------ construction
+    def __init__(self, certifier: Certifier, *, r_min: float = 0.01,
+                 initial_resolution: int | Sequence[int] = 2, split: str = "binary",
+                 budget: int | None = None, lazy: bool = False) -> None:
+        self._setup(certifier, r_min, initial_resolution, split, budget, lazy)
+        self._reserve(max(2 * self._n_roots, 1024))
+        self._create_roots()
+        self._heap: list[tuple[float, int]] = []
+        self._next_root = 0
+        self._queries = 0
+
+    @classmethod
+    def start(cls, certifier: Certifier, *, r_min: float = 0.01,
+              initial_resolution: int | Sequence[int] = 2, split: str = "binary",
+              budget: int | None = None) -> "CellTree":
+        """A tree ready to be built with :meth:`build_step` (no query spent yet).
+
+        Args:
+            certifier: Distance + bound.
+            r_min: Weighted-radius threshold [m] below which UNKNOWN boxes are not split.
+            initial_resolution: Root boxes per joint (int or one per joint).
+            split: ``"binary"`` (largest w_j delta_j) or ``"full"`` (2^n children, n <= 3).
+            budget: Total distance queries allowed (roots included), or None for no limit.
+        """
+        return cls(certifier, r_min=r_min, initial_resolution=initial_resolution, split=split,
+                   budget=budget, lazy=False)
+
+    @classmethod
+    def lazy(cls, certifier: Certifier, *, r_min: float = 0.01,
+                  initial_resolution: int | Sequence[int] = 2,
+                  split: str = "binary") -> "CellTree":
+        """A tree that does no work up front: lookups and segment walks refine it on demand."""
+        return cls(certifier, r_min=r_min, initial_resolution=initial_resolution, split=split,
+                   budget=None, lazy=True)
+
+    def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy) -> None:
+        robot = certifier.robot
+        self.certifier = certifier
+        self.robot = robot
+        self.n = n = robot.n
+        self.lower = np.array(robot.lower, dtype=np.float64)
+        self.upper = np.array(robot.upper, dtype=np.float64)
+        self.bound_kind = certifier.bound.kind
+        self.weights = np.array(certifier.bound.joint_weights(), dtype=np.float64)
+        r_min = float(r_min)
+        if not (math.isfinite(r_min) and r_min > 0.0):
+            raise ConfigError("<argument>", "r_min", f"must be a positive number of metres, got {r_min!r}")
+        if split not in SPLITS:
+            raise ConfigError("<argument>", "split", f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
+        if split == "full" and n > 3:
+            raise ConfigError("<argument>", "split", f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
+        res = np.broadcast_to(np.asarray(initial_resolution, dtype=np.int64), (n,)).copy()
+        if np.any(res < 1):
+            raise ConfigError("<argument>", "initial_resolution", "must be >= 1 per joint")
+        if float(np.prod(res.astype(np.float64))) > MAX_ROOTS:
+            raise ConfigError("<argument>", "initial_resolution",
+                              f"{int(np.prod(res))} root boxes exceed the limit {MAX_ROOTS}")
+        if budget is not None:
+            budget = int(budget)
+            if budget < 0:
+                raise ConfigError("<argument>", "budget", "must be >= 0 queries")
+        self.r_min = r_min
+        self.split = split
+        self.budget = budget
+        self.refining = bool(lazy)
+        self.initial_resolution = res
+        self._m = 2 if split == "binary" else 1 << n
+        self._n_roots = int(np.prod(res))
+        self._edges = []
+        for j in range(n):
+            e = self.lower[j] + (self.upper[j] - self.lower[j]) * (np.arange(res[j] + 1) / res[j])
+            e[0], e[-1] = self.lower[j], self.upper[j]
+            self._edges.append(e)
+        self._edges_l = [e.tolist() for e in self._edges]
+        self._res_l = res.tolist()
+        self._strides = [int(np.prod(res[j + 1:])) for j in range(n)]
+        self._wraps = np.array(robot.wraps, dtype=bool)
+        self._wrap_idx = [int(j) for j in np.flatnonzero(self._wraps)]
+        self._lower_l = self.lower.tolist()
+        self._upper_l = self.upper.tolist()
+        self._box_volume = float(np.prod(self.upper - self.lower))
+        self._bits = ((np.arange(self._m)[:, None] >> np.arange(n)[None, :]) & 1).astype(bool)
+        self._pow2 = (1 << np.arange(n)).astype(np.int64)
+
+    def _reserve(self, cap: int) -> None:
+        n = self.n
+        self._cap = cap
+        self._count = 0
+        self._lo = np.empty((cap, n))
+        self._hi = np.empty((cap, n))
+        self._vol = np.empty(cap)
+        self._margin = np.full(cap, np.nan)
+        self._label = np.zeros(cap, dtype=np.uint8)
+        self._cert = np.zeros(cap, dtype=bool)
+        self._first = np.full(cap, -1, dtype=np.int64)
+        self._dim = np.full(cap, -1, dtype=np.int16)
+        self._sval = np.full(cap, np.nan)
+        # Python mirrors for the single-configuration fast path.
+        self._first_l: list[int] = []
+        self._dim_l: list[int] = []
+        self._sval_l: list[float] = []
+        self._label_l: list[int] = []
+        self._cert_l: list[bool] = []
+        self._rho_l: list[float] = []
+        self._mid_l: dict[int, list[float]] = {}
+
+    def _grow(self, extra: int) -> None:
+        need = self._count + extra
+        if need <= self._cap:
+            return
+        cap = max(need, 2 * self._cap)
+        for name in ("_lo", "_hi", "_vol", "_margin", "_label", "_cert", "_first", "_dim", "_sval"):
+            old = getattr(self, name)
+            shape = (cap,) + old.shape[1:]
+            fill = {"_margin": np.nan, "_first": -1, "_dim": -1, "_sval": np.nan}.get(name, 0)
+            new = np.full(shape, fill, dtype=old.dtype)
+            new[:self._count] = old[:self._count]
+            setattr(self, name, new)
+        self._cap = cap
+
+    def _append(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Append uncertified leaves; returns their indices."""
+        k = lo.shape[0]
+        self._grow(k)
+        s = self._count
+        idx = np.arange(s, s + k)
+        self._lo[s:s + k] = lo
+        self._hi[s:s + k] = hi
+        self._vol[s:s + k] = np.prod(hi - lo, axis=1)
+        self._count += k
+        self._first_l.extend([-1] * k)
+        self._dim_l.extend([-1] * k)
+        self._sval_l.extend([math.nan] * k)
+        self._label_l.extend([_UNKNOWN] * k)
+        self._cert_l.extend([False] * k)
+        self._rho_l.extend((0.5 * (hi - lo) @ self.weights).tolist())
+        return idx
+
+    def _create_roots(self) -> None:
+        res = self.initial_resolution
+        ks = np.indices(tuple(res)).reshape(self.n, -1).T  # C order: last joint fastest
+        lo = np.empty(ks.shape)
+        hi = np.empty(ks.shape)
+        for j in range(self.n):
+            lo[:, j] = self._edges[j][ks[:, j]]
+            hi[:, j] = self._edges[j][ks[:, j] + 1]
+        self._append(lo, hi)
+
+    # ------------------------------------------------------------------ certification
+    def _certify(self, idx: np.ndarray) -> None:
+        """Certify nodes idx (one batched query per node)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.size == 0:
+            return
+        lo, hi = self._lo[idx], self._hi[idx]
+        c = 0.5 * (lo + hi)
+        h = np.nextafter(np.maximum(hi - c, c - lo), np.inf)
+        batch = self.certifier.certify_boxes(c, h)
+        self._queries += int(idx.size)
+        lab = batch.labels.astype(np.uint8)
+        self._label[idx] = lab
+        self._margin[idx] = batch.margin
+        self._cert[idx] = True
+        label_l, cert_l = self._label_l, self._cert_l
+        for i, v in zip(idx.tolist(), lab.tolist()):
+            label_l[i] = v
+            cert_l[i] = True
+
+    def _needs_split(self, i: int) -> bool:
+        return (self._cert_l[i] and self._label_l[i] == _UNKNOWN and self._first_l[i] < 0
+                and self._rho_l[i] > self.r_min)
+
+    def _split(self, nodes: Sequence[int]) -> np.ndarray:
+        """Split leaves ``nodes`` and certify all their children in one batch; returns children."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        m, n = self._m, self.n
+        lo, hi = self._lo[nodes], self._hi[nodes]
+        b = nodes.shape[0]
+        if self.split == "binary":
+            dims = np.argmax(self.weights[None, :] * (hi - lo), axis=1)
+            rows = np.arange(b)
+            mid = 0.5 * (lo[rows, dims] + hi[rows, dims])
+            c_lo = np.repeat(lo, 2, axis=0)
+            c_hi = np.repeat(hi, 2, axis=0)
+            c_hi[2 * rows, dims] = mid
+            c_lo[2 * rows + 1, dims] = mid
+        else:
+            dims = np.full(b, -1)
+            mids = 0.5 * (lo + hi)
+            bits = self._bits[None, :, :]
+            c_lo = np.where(bits, mids[:, None, :], lo[:, None, :]).reshape(-1, n)
+            c_hi = np.where(bits, hi[:, None, :], mids[:, None, :]).reshape(-1, n)
+        children = self._append(c_lo, c_hi)
+        firsts = children[0::m]
+        self._first[nodes] = firsts
+        self._dim[nodes] = dims
+        for k, (i, f, j) in enumerate(zip(nodes.tolist(), firsts.tolist(), dims.tolist())):
+            self._first_l[i] = f
+            self._dim_l[i] = j
+            if j >= 0:
+                s = float(mid[k])
+                self._sval[i] = s
+                self._sval_l[i] = s
+            else:
+                self._mid_l[i] = mids[k].tolist()
+        self._certify(children)
+        return children
+
+    # ------------------------------------------------------------------ building
+    def build_step(self, max_queries: int) -> bool:
+        """Spend at most ``max_queries`` distance queries; True when the build is complete.
+
+        Raises:
+            ConfigError: ``max_queries`` is below the children per split (2, or 2^n for "full").
+        """
+        m = self._m
+        if max_queries < m:
+            raise ConfigError("<argument>", "max_queries", f"must be at least {m} (children per split)")
+        left = int(max_queries)
+        if self.budget is not None:
+            left = min(left, self.budget - self._queries)
+        R = self._n_roots
+        if self._next_root < R and left > 0:
+            k = min(R - self._next_root, left)
+            idx = np.arange(self._next_root, self._next_root + k)
+            todo = idx[~self._cert[idx]]
+            self._certify(todo)
+            left -= int(todo.size)
+            self._next_root += k
+            for i in todo.tolist():
+                if self._needs_split(i):
+                    heapq.heappush(self._heap, (-float(self._vol[i]), i))
+        if self._next_root == R:
+            heap = self._heap
+            while heap and left >= m:
+                thr = -heap[0][0] / m * (1.0 + _BATCH_SLACK)
+                cap = min(left // m, MAX_BATCH)
+                batch = []
+                while heap and len(batch) < cap and -heap[0][0] >= thr:
+                    i = heapq.heappop(heap)[1]
+                    if self._needs_split(i):  # a lazy lookup may have split it meanwhile
+                        batch.append(i)
+                if not batch:
+                    continue
+                children = self._split(batch)
+                left -= m * len(batch)
+                for c in children.tolist():
+                    if self._needs_split(c):
+                        heapq.heappush(heap, (-float(self._vol[c]), c))
+        done = self._complete()
+        if done:
+            log.debug("tree complete: %d nodes, %d queries", self._count, self._queries)
+        return done
+
+    def _complete(self) -> bool:
+        if self._next_root < self._n_roots:
+            return self.budget is not None and self._queries >= self.budget
+        if not self._heap:
+            return True
+        return self.budget is not None and self.budget - self._queries < self._m
+
+    def build_progress(self) -> tuple[int, int]:
+        """(queries spent, total): the budget, or a lower estimate of the queries a full build
+        needs (spent + uncertified roots + m per pending box)."""
+        if self.budget is not None:
+            return self._queries, self.budget
+        rest = int((~self._cert[:self._n_roots]).sum()) + self._m * len(self._heap)
+        return self._queries, self._queries + rest
+
+    def build(self, step: int = 4096) -> "CellTree":
+        """Run :meth:`build_step` until complete (convenience); returns self."""
+        step = max(step, self._m)
+        while not self.build_step(step):
+            pass
+        return self
+
+    # ------------------------------------------------------------------ lookup
+    def _root_of(self, x: list[float], d: list[float] | None) -> int:
+        r = 0
+        for j in range(self.n):
+            e = self._edges_l[j]
+            xj = x[j]
+            k = bisect_right(e, xj) - 1
+            last = self._res_l[j] - 1
+            if k > last:
+                k = last
+            elif k < 0:
+                k = 0
+            if d is not None and d[j] < 0.0 and k > 0 and xj == e[k]:
+                k -= 1
+            r += k * self._strides[j]
+        return r
+
+    def _locate(self, x: list[float], d: list[float] | None, refine: bool) -> int:
+        """Leaf containing x (Python floats, inside the box). With direction d, ties on split
+        planes go to the side the segment moves into (d_j >= 0: upper)."""
+        node = self._root_of(x, d)
+        first_l, dim_l, sval_l = self._first_l, self._dim_l, self._sval_l
+        while True:
+            f = first_l[node]
+            if f < 0:
+                if refine:
+                    if not self._cert_l[node]:
+                        self._certify(np.array([node]))
+                        continue
+                    if self._needs_split(node):
+                        self._split([node])
+                        continue
+                return node
+            j = dim_l[node]
+            if j >= 0:
+                s = sval_l[node]
+                xj = x[j]
+                up = xj > s or (xj == s and (d is None or d[j] >= 0.0))
+                node = f + 1 if up else f
+            else:
+                mids = self._mid_l[node]
+                k = 0
+                for jj in range(self.n):
+                    xj, s = x[jj], mids[jj]
+                    if xj > s or (xj == s and (d is None or d[jj] >= 0.0)):
+                        k |= 1 << jj
+                node = f + k
+
+    def _prep_point(self, q) -> list[float] | None:
+        x = np.asarray(q, dtype=np.float64).reshape(-1).tolist()
+        if len(x) != self.n:
+            raise ConfigError("<argument>", "q", f"expected {self.n} joint values, got {len(x)}")
+        for j in self._wrap_idx:
+            x[j] = _wrap_scalar(x[j])
+        lo, hi = self._lower_l, self._upper_l
+        for j in range(self.n):
+            xj = x[j]
+            if not (lo[j] <= xj <= hi[j]):
+                return None
+        return x
+
+    def leaf_of(self, q: np.ndarray, refine: bool | None = None) -> int | None:
+        """Index of the leaf containing q (None outside the box); refines in lazy mode."""
+        x = self._prep_point(q)
+        if x is None:
+            return None
+        return self._locate(x, None, self.refining if refine is None else refine)
+
+    def label(self, q: np.ndarray) -> Label:
+        """Label of one configuration (fast path: Python scalars, no array allocation per level).
+
+        In lazy mode this refines the tree along q's branch (see the module docstring).
+        """
+        x = self._prep_point(q)
+        if x is None:
+            return Label.UNKNOWN
+        return Label(self._label_l[self._locate(x, None, self.refining)])
+
+    def query_or_add(self, q: np.ndarray) -> Label:
+        """Label of q, refining the tree as needed (lazy lookup, whatever ``self.refining`` is)."""
+        x = self._prep_point(q)
+        if x is None:
+            return Label.UNKNOWN
+        return Label(self._label_l[self._locate(x, None, True)])
+
+    def _prep_batch(self, Q) -> tuple[np.ndarray, np.ndarray]:
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        if self._wraps.any():
+            Q = self.robot.wrap(Q)
+        inside = np.all((Q >= self.lower) & (Q <= self.upper), axis=1)
+        return Q, inside
+
+    def _locate_batch(self, X: np.ndarray) -> np.ndarray:
+        """Leaves of the rows of X (all inside the box), vectorised over rows."""
+        m = X.shape[0]
+        idx = np.zeros(m, dtype=np.int64)
+        for j in range(self.n):
+            k = np.searchsorted(self._edges[j], X[:, j], side="right") - 1
+            idx += np.clip(k, 0, self._res_l[j] - 1) * self._strides[j]
+        first, dim, sval = self._first, self._dim, self._sval
+        while True:
+            f = first[idx]
+            inner = np.flatnonzero(f >= 0)
+            if inner.size == 0:
+                return idx
+            nodes = idx[inner]
+            dims = dim[nodes].astype(np.int64)
+            child = f[inner]
+            binary = dims >= 0
+            if binary.all():
+                child = child + (X[inner, dims] >= sval[nodes])
+            else:
+                bi = np.flatnonzero(binary)
+                child[bi] += X[inner[bi], dims[bi]] >= sval[nodes[bi]]
+                fi = np.flatnonzero(~binary)
+                fn = nodes[fi]
+                mids = 0.5 * (self._lo[fn] + self._hi[fn])
+                child[fi] += (X[inner[fi]] >= mids).astype(np.int64) @ self._pow2
+            idx[inner] = child
+
+    def _leaves_for(self, Q, refine: bool) -> tuple[np.ndarray, np.ndarray]:
+        Q, inside = self._prep_batch(Q)
+        rows = np.flatnonzero(inside)
+        X = Q[rows]
+        while True:
+            leaves = self._locate_batch(X)
+            if not refine:
+                return rows, leaves
+            uniq = np.unique(leaves)
+            unc = uniq[~self._cert[uniq]]
+            if unc.size:
+                self._certify(unc)
+                continue
+            todo = [i for i in uniq.tolist() if self._needs_split(i)]
+            if not todo:
+                return rows, leaves
+            for s in range(0, len(todo), MAX_BATCH):
+                self._split(todo[s:s + MAX_BATCH])
+
+    def labels(self, Q: np.ndarray) -> np.ndarray:
+        """Labels (m,) uint8; in lazy mode refines (one batched query per level for all rows)."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        out = np.zeros(Q.shape[0], dtype=np.uint8)
+        rows, leaves = self._leaves_for(Q, self.refining)
+        out[rows] = self._label[leaves]
+        return out
+
+    def clearances(self, Q: np.ndarray) -> np.ndarray:
+        """Certified workspace clearance [m]: the FREE leaf's margin, -inf elsewhere."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        out = np.full(Q.shape[0], -np.inf)
+        rows, leaves = self._leaves_for(Q, self.refining)
+        free = self._label[leaves] == _FREE
+        out[rows[free]] = self._margin[leaves[free]]
+        return out
+
+    # ------------------------------------------------------------------ segments
+    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True when the whole segment qa -> qb lies in FREE leaves (exact leaf traversal; in
+        lazy mode UNKNOWN leaves met on the way are refined first)."""
+        return self._walk(qa, qb, inner=True)
+
+    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True when no point of the segment lies in an OCCUPIED leaf (exact leaf traversal; in
+        lazy mode UNKNOWN leaves met on the way are refined first)."""
+        return self._walk(qa, qb, inner=False)
+
+    def _walk(self, qa, qb, inner: bool) -> bool:
+        """Leaf-by-leaf traversal.
+
+        At parameter t the walk is at x = a + t d; it finds the leaf that contains x and the
+        points just after it (direction-aware tie rule of :meth:`_locate`), computes the
+        parameter where the segment leaves that closed box (the smallest face crossing), snaps
+        the crossing coordinates onto the face, and continues from there. Faces shared by
+        several leaves need no special case: the next lookup picks the leaf on the far side.
+        """
+        refine = self.refining
+        skip = self._wraps
+        for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
+            lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, skip)
+            if lo_t > hi_t:
+                if inner:
+                    return False
+                continue
+            if inner and (lo_t > t0 or hi_t < t1):
+                return False
+            al, dl = a.tolist(), d.tolist()
+            n = self.n
+            t = lo_t
+            x = [min(max(al[j] + t * dl[j], self._lower_l[j]), self._upper_l[j]) for j in range(n)]
+            stuck = 0
+            while True:
+                node = self._locate(x, dl, refine)
+                lab = self._label_l[node]
+                if inner and lab != _FREE:
+                    return False
+                if not inner and lab == _OCCUPIED:
+                    return False
+                lo_n = self._lo[node].tolist()
+                hi_n = self._hi[node].tolist()
+                te = math.inf
+                exits: list[int] = []
+                for j in range(n):
+                    dj = dl[j]
+                    if dj > 0.0:
+                        tj = (hi_n[j] - al[j]) / dj
+                    elif dj < 0.0:
+                        tj = (lo_n[j] - al[j]) / dj
+                    else:
+                        continue
+                    if tj < te:
+                        te, exits = tj, [j]
+                    elif tj == te:
+                        exits.append(j)
+                if te >= hi_t:
+                    break
+                if te <= t:
+                    # Rounding put x on (or a hair before) a face it is crossing: snap and retry.
+                    stuck += 1
+                    if stuck > 2 * n + 2:
+                        log.warning("segment walk made no progress at t=%r; answering conservatively", t)
+                        return not inner
+                    for j in exits:
+                        x[j] = hi_n[j] if dl[j] > 0.0 else lo_n[j]
+                    continue
+                stuck = 0
+                t = te
+                x = [al[j] + t * dl[j] for j in range(n)]
+                for j in exits:
+                    x[j] = hi_n[j] if dl[j] > 0.0 else lo_n[j]
+                for j in range(n):  # keep inside the box against rounding
+                    x[j] = min(max(x[j], self._lower_l[j]), self._upper_l[j])
+        return True
+
+    # ------------------------------------------------------------------ summaries
+    @property
+    def queries(self) -> int:
+        """Distance queries (box centres) spent on this tree."""
+        return self._queries
+
+    @property
+    def node_count(self) -> int:
+        return self._count
+
+    def volume_fractions(self) -> VolumeFractions:
+        """Exact certified fractions (sums of leaf volumes) of the planning box."""
+        V = self._box_volume
+        N = self._count
+        leaf = self._first[:N] < 0
+        lab, vol = self._label[:N], self._vol[:N]
+        free = float(vol[leaf & (lab == _FREE)].sum()) / V if V > 0 else 0.0
+        occ = float(vol[leaf & (lab == _OCCUPIED)].sum()) / V if V > 0 else 0.0
+        return VolumeFractions(free, occ, max(0.0, 1.0 - free - occ), self._queries)
+
+    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All leaf boxes ``(lower (m, n), upper (m, n), label (m,) uint8)``; uncertified roots of a
+        lazy tree are UNKNOWN leaves."""
+        mask = self._first[:self._count] < 0
+        return (self._lo[:self._count][mask].copy(), self._hi[:self._count][mask].copy(),
+                self._label[:self._count][mask].copy())
+
+    def leaf_margins(self) -> np.ndarray:
+        """Certified margin [m] of every leaf, in :meth:`leaves` order (NaN: uncertified)."""
+        mask = self._first[:self._count] < 0
+        return self._margin[:self._count][mask].copy()
+
+    def depth_stats(self) -> dict[str, float]:
+        """Leaf count, node count, and the mean / max number of splits from a root to a leaf."""
+        depth = np.zeros(self._count, dtype=np.int64)
+        f = self._first[:self._count]
+        for i in range(self._count):  # children always come after their parent
+            if f[i] >= 0:
+                depth[f[i]:f[i] + self._m] = depth[i] + 1
+        leaf = f < 0
+        return {"nodes": float(self._count), "leaves": float(leaf.sum()),
+                "mean_depth": float(depth[leaf].mean()) if leaf.any() else 0.0,
+                "max_depth": float(depth.max()) if self._count else 0.0}
+
+    # ------------------------------------------------------------------ persistence
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Full state (tree, pending queue, counters, parameters) as plain numpy arrays."""
+        N = self._count
+        pending = np.array(sorted(i for _, i in self._heap), dtype=np.int64)
+        out = {
+            "kind": np.array(self.kind),
+            "format_version": np.array(1),
+            "lower": self.lower.copy(),
+            "upper": self.upper.copy(),
+            "weights": self.weights.copy(),
+            "r_min": np.array(self.r_min),
+            "split": np.array(self.split),
+            "initial_resolution": self.initial_resolution.copy(),
+            "budget": np.array(-1 if self.budget is None else self.budget),
+            "refining": np.array(self.refining),
+            "node_lower": self._lo[:N].copy(),
+            "node_upper": self._hi[:N].copy(),
+            "node_volume": self._vol[:N].copy(),
+            "node_margin": self._margin[:N].copy(),
+            "node_label": self._label[:N].copy(),
+            "node_certified": self._cert[:N].copy(),
+            "node_first_child": self._first[:N].copy(),
+            "node_split_dim": self._dim[:N].copy(),
+            "node_split_value": self._sval[:N].copy(),
+            "pending": pending,
+            "next_root": np.array(self._next_root),
+            "queries": np.array(self._queries),
+        }
+        out.update(map_identity(self.certifier))
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> "CellTree":
+        """Rebuild a tree (and its pending work) from :meth:`to_arrays` output.
+
+        Raises:
+            MapFileError: a field is missing or inconsistent.
+            MapMismatch: the arrays were built for another robot, scene, bound or a looser
+                backend tolerance.
+        """
+        if str(_need(arrays, "kind")) != cls.kind:
+            raise MapFileError(f"expected a map of kind {cls.kind!r}, found {str(arrays['kind'])!r}")
+        check_identity(arrays, certifier)
+        self = cls.__new__(cls)
+        budget = int(_need(arrays, "budget"))
+        self._setup(certifier, float(_need(arrays, "r_min")), _need(arrays, "initial_resolution"),
+                    str(_need(arrays, "split")), None if budget < 0 else budget,
+                    bool(_need(arrays, "refining")))
+        if not np.array_equal(np.asarray(arrays["weights"]), self.weights):
+            raise MapMismatch("bound weights", repr(self.weights.tolist()),
+                              repr(np.asarray(arrays["weights"]).tolist()))
+        lo = np.asarray(_need(arrays, "node_lower"), dtype=np.float64)
+        N = lo.shape[0]
+        if lo.ndim != 2 or lo.shape[1] != self.n or N < self._n_roots:
+            raise MapFileError(f"node_lower has shape {lo.shape}, expected (>= {self._n_roots}, {self.n})")
+        self._reserve(max(2 * N, 1024))
+        self._count = N
+        self._lo[:N] = lo
+        self._hi[:N] = _need(arrays, "node_upper")
+        self._vol[:N] = _need(arrays, "node_volume")
+        self._margin[:N] = _need(arrays, "node_margin")
+        self._label[:N] = _need(arrays, "node_label")
+        self._cert[:N] = _need(arrays, "node_certified")
+        self._first[:N] = _need(arrays, "node_first_child")
+        self._dim[:N] = _need(arrays, "node_split_dim")
+        self._sval[:N] = _need(arrays, "node_split_value")
+        self._first_l = self._first[:N].tolist()
+        self._dim_l = self._dim[:N].tolist()
+        self._sval_l = self._sval[:N].tolist()
+        self._label_l = self._label[:N].tolist()
+        self._cert_l = self._cert[:N].tolist()
+        self._rho_l = (0.5 * (self._hi[:N] - self._lo[:N]) @ self.weights).tolist()
+        self._mid_l = {}
+        for i in np.flatnonzero((self._first[:N] >= 0) & (self._dim[:N] < 0)).tolist():
+            self._mid_l[i] = (0.5 * (self._lo[i] + self._hi[i])).tolist()
+        pend = np.asarray(_need(arrays, "pending"), dtype=np.int64)
+        if pend.size and (pend.min() < 0 or pend.max() >= N):
+            raise MapFileError("pending refers to nodes outside the tree")
+        self._heap = [(-float(self._vol[i]), int(i)) for i in pend.tolist()]
+        heapq.heapify(self._heap)
+        self._next_root = int(_need(arrays, "next_root"))
+        self._queries = int(_need(arrays, "queries"))
+        return self
+
+
+__all__ = ["CellTree", "MAX_ROOTS", "SPLITS", "clip_to_box", "segment_pieces"]
