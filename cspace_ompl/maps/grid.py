@@ -135,7 +135,7 @@ class UniformGrid(CertifiedMap):
              int(self.strides[j]))
             for j in range(n)
         )
-        self._bytes: bytes | None = None
+        self._scalar = None  # compiled scalar lookup, see label_of
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -199,7 +199,6 @@ class UniformGrid(CertifiedMap):
             self.labels_flat[i0:i1] = res.labels
             self.margins[i0:i1] = res.margin
             self.next_cell = i1
-        self._bytes = None
         return self.next_cell >= self.total
 
     def build_progress(self) -> tuple[int, int]:
@@ -298,29 +297,57 @@ class UniformGrid(CertifiedMap):
     def label_of(self, q: Sequence[float]) -> int:
         """Label (int) of one configuration, in plain Python arithmetic (no numpy per call).
 
-        Same answer as ``labels(q)``; this is the path for per-state validity checkers.
+        Same answer as ``labels(q)``; this is the path for per-state validity checkers. The
+        function is generated once per grid with the loop over joints unrolled and every constant
+        bound as a local (about 0.3 us for two joints); it reads the live label array through a
+        memoryview, so in-place label changes are seen at once.
         """
-        lab = self._bytes
-        if lab is None:
-            lab = self._bytes = self.labels_flat.tobytes()
-        near = self.near
-        flat = 0
-        for x, (wrap, a, h, N, stride) in zip(q, self._dims):
+        fn = self._scalar
+        if fn is None:
+            fn = self._scalar = self._compile_scalar()
+        return fn(q)
+
+    def scalar_label_fn(self):
+        """The compiled scalar lookup itself, ``fn(q) -> int`` (skips one method call per state)."""
+        if self._scalar is None:
+            self._scalar = self._compile_scalar()
+        return self._scalar
+
+    def _slow_label(self, q: Sequence[float]) -> int:
+        return int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
+
+    def _compile_scalar(self):
+        """Build the unrolled scalar lookup (see :meth:`label_of`).
+
+        Per joint: wrap (continuous joints), ``t = (x - a) / h``; outside [-NEAR, N + NEAR] (or
+        NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the general lookup with the
+        boundary rule. Otherwise ``0 <= k < N`` holds (t in [N, N + NEAR] or [-NEAR, 0) is within
+        NEAR of a face), so no clamping is needed. The source contains only names; every value is
+        passed as a default argument, never formatted into the text.
+        """
+        env: dict[str, object] = {"_lab": memoryview(self.labels_flat), "_slow": self._slow_label,
+                                  "_floor": math.floor, "_near": self.near,
+                                  "_hi": 1.0 - self.near, "_PI": math.pi, "_TP": _TWO_PI}
+        body = []
+        for j, (wrap, a, h, N, stride) in enumerate(self._dims):
+            env.update({f"_a{j}": a, f"_h{j}": h, f"_l{j}": -self.near, f"_u{j}": N + self.near,
+                        f"_s{j}": stride})
+            body.append(f"    x = q[{j}]")
             if wrap:
-                x = (x + math.pi) % _TWO_PI - math.pi
-            t = (x - a) / h
-            if not (-near <= t <= N + near):
-                return _U  # outside the box, or NaN
-            k = math.floor(t)
-            f = t - k
-            if f < near or f > 1.0 - near:
-                return int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
-            if k >= N:
-                k = 0 if wrap else N - 1
-            elif k < 0:
-                k = N - 1 if wrap else 0
-            flat += k * stride
-        return lab[flat]
+                body.append("    x = (x + _PI) % _TP - _PI")
+            body += [f"    t = (x - _a{j}) / _h{j}",
+                     f"    if not (_l{j} <= t <= _u{j}):",
+                     "        return 0",
+                     f"    k{j} = _floor(t)",
+                     f"    f = t - k{j}",
+                     "    if f < _near or f > _hi:",
+                     "        return _slow(q)"]
+        index = " + ".join(f"k{j} * _s{j}" for j in range(self.n))
+        args = ", ".join(f"{k}={k}" for k in env)
+        src = f"def label_of(q, {args}):\n" + "\n".join(body) + f"\n    return _lab[{index}]\n"
+        scope = dict(env)
+        exec(compile(src, f"<UniformGrid.label_of n={self.n}>", "exec"), scope)  # noqa: S102
+        return scope["label_of"]
 
     def is_free_inner(self, q) -> bool:
         return self.label_of(q) == _F
