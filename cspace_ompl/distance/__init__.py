@@ -118,4 +118,5 @@ class ExactDistance:
         p = self.pairs[k]
         geoms = self.robot.geom_model.geometryObjects
         other = geoms[p.b].name if p.self_pair else self.scene.obstacles[p.b].name
-        return ClosestPair(float(d[k]), geoms[p.a].name, other, p.self_pair, p.depth_exact)
+        exact = bool(self.backend.depth_exact[k])
+        return ClosestPair(float(d[k]), geoms[p.a].name, other, p.self_pair, exact)

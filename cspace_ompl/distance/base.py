@@ -74,6 +74,11 @@ class DistanceBackend(ABC):
 
     name: str = ""
     tolerance: float = 0.0
+    #: True when the backend's negative distances for convex pairs are exact penetration depths
+    #: (analytic). Iterative EPA depths are not: coal 3.0.3 was measured returning -10.02 m for a
+    #: capsule crossing a tall cylinder whose true depth is 0.06 m, so coal and fcl depths are never
+    #: used to certify OCCUPIED; only the planar backend's closed-form depths are.
+    trusts_depth: bool = False
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         self.robot = robot
@@ -100,4 +105,4 @@ class DistanceBackend(ABC):
     @property
     def depth_exact(self) -> np.ndarray:
         """(P,) mask: negative distances of these pairs are true penetration depths."""
-        return np.array([p.depth_exact for p in self.pairs], dtype=bool)
+        return np.array([p.depth_exact and self.trusts_depth for p in self.pairs], dtype=bool)

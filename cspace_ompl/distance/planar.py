@@ -394,6 +394,7 @@ class PlanarBackend(DistanceBackend):
 
     name = "planar"
     tolerance = 1e-9
+    trusts_depth = True  # closed-form penetration depths (module docstring)
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         super().__init__(robot, scene)
