@@ -132,7 +132,9 @@ def test_panda_two_joint_slice_is_sound():
     dist = ExactDistance(robot, scene, "coal")
     grid = UniformGrid.build(certifier(dist), 32)
     n_free, n_occ = assert_cells_sound(grid, dist, np.arange(grid.total), 10, seed=5)
-    assert n_free > 100 and n_occ > 50
+    # coal's iterative penetration depths are not trusted, so only FREE cells are certified here.
+    assert n_free > 100
+    assert n_occ == int(np.count_nonzero(grid.labels_flat == OCC))
 
 
 def test_unbuilt_cells_are_unknown(r2):
