@@ -1,0 +1,212 @@
+"""OMPL motion validators: certified segments, map walks, and the discrete baseline.
+
+* :class:`CertifiedMotionValidator`: a motion is valid iff :func:`cspace_ompl.segment.certify_segment`
+  proves the whole straight segment collision-free (``inner`` and ``exact``; an uncertifiable
+  segment is invalid). With a complete grid in ``inner`` mode the cheap map walk is tried first:
+  a segment inside FREE cells is certified without a distance query. In ``outer`` mode it is the
+  map walk ``segment_in_outer`` (nothing is certified there).
+* :class:`MapWalkValidator`: valid iff the map's exact cell traversal says the segment lies in
+  FREE cells (``inner``) or meets no OCCUPIED cell (``outer``). No distance queries at all.
+* :class:`DiscreteMotionValidator`: OMPL's ``DiscreteMotionValidator`` rewritten in Python
+  (the class is not bound in OMPL 2.0.1): the end state, then evenly spaced states in bisection
+  order. No guarantee between the tested states.
+
+OMPL 2.0.1's Python bindings only forward the two-argument ``checkMotion(s1, s2)``; planners that
+call the three-argument form (KPIECE1, BKPIECE1, LBKPIECE1) get the two-argument answer with
+``lastValid`` unfilled, which they then read: :mod:`cspace_ompl.planning` refuses those planners.
+Every validator counts its own checks (``checks``, ``valid``) and distance queries (``queries``):
+OMPL's ``getCheckedMotionCount()`` stays 0 for a Python validator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from ompl import base as ob
+
+from ..bounds import DisplacementBound
+from ..distance import ExactDistance
+from ..errors import PlanningError
+from ..robot import Robot
+from ..segment import DistanceCache, SegmentResult, certify_segment, discrete_steps
+from .spaces import make_converters
+
+
+class _Validator(ob.MotionValidator):
+    def __init__(self, si: "ob.SpaceInformation", robot: Robot) -> None:
+        super().__init__(si)
+        self.robot = robot
+        self._read, self._write = make_converters(robot)
+        self.checks = 0
+        self.valid = 0
+        self.queries = 0
+
+    def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:  # pragma: no cover
+        raise NotImplementedError
+
+    def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL override)
+        ok = self.check_q(self._read(s1), self._read(s2))
+        self.checks += 1
+        if ok:
+            self.valid += 1
+        return ok
+
+
+class CertifiedMotionValidator(_Validator):
+    """Valid iff the straight segment is certified collision-free (inner / exact modes).
+
+    Args:
+        si: The OMPL space information (of :func:`cspace_ompl.ompl.spaces.make_space`).
+        distance: The exact distance object.
+        bound: The displacement bound for ``distance``'s pairs.
+        approx: ``"inner"``, ``"exact"`` (certify) or ``"outer"`` (map walk ``segment_in_outer``).
+        cmap: The certified map (required for ``outer``; in ``inner`` a complete grid's walk is
+            tried before spending distance queries).
+        min_length: Passed to :func:`certify_segment` [rad or m, max-abs joint norm].
+        cache_size: Endpoint distances remembered between checks (tree planners extend from the
+            same node many times); 0 disables the cache.
+        state_valid: In ``inner`` mode, the state test of the end state (OMPL's convention: a
+            motion is valid only if its end state is; s1 is assumed valid). Pass the inner
+            checker's ``valid_q`` so that planners which never call ``isValid`` (RRT, RRT*) still
+            keep every waypoint inside the inner approximation.
+    """
+
+    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
+                 bound: DisplacementBound, *, approx: str = "inner", cmap: Any = None,
+                 min_length: float = 1e-4, cache_size: int = 4096,
+                 state_valid: Callable[[Sequence[float]], bool] | None = None) -> None:
+        super().__init__(si, distance.robot)
+        if approx not in ("inner", "outer", "exact"):
+            raise PlanningError(f"unknown approximation {approx!r}; valid: inner, outer, exact")
+        if approx == "outer" and cmap is None:
+            raise PlanningError("outer-mode motion checks walk a map: pass cmap")
+        self.distance = distance
+        self.bound = bound
+        self.approx = approx
+        self.map = cmap
+        self.min_length = float(min_length)
+        self.cache = DistanceCache(cache_size) if cache_size > 0 else None
+        self.walk_hits = 0
+        self.state_valid = state_valid if approx == "inner" else None
+        self.last: SegmentResult | None = None
+        self._walk = None
+        if approx == "inner" and cmap is not None and getattr(cmap, "kind", None) == "grid" \
+                and getattr(cmap, "complete", False):
+            self._walk = cmap.segment_in_inner
+
+    def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
+        if self.approx == "outer":
+            return bool(self.map.segment_in_outer(qa, qb))
+        if self.state_valid is not None and not self.state_valid(qb):
+            return False
+        if self._walk is not None and self._walk(qa, qb):
+            self.walk_hits += 1
+            return True
+        res = certify_segment(self.distance, self.bound, np.asarray(qa, dtype=np.float64),
+                              np.asarray(qb, dtype=np.float64), min_length=self.min_length,
+                              cache=self.cache)
+        self.queries += res.queries
+        self.last = res
+        return res.certified
+
+
+class MapWalkValidator(_Validator):
+    """Valid iff the map's exact cell walk accepts the segment (no distance queries).
+
+    Args:
+        si: The OMPL space information.
+        cmap: A map with ``segment_in_inner`` / ``segment_in_outer`` (uniform grids, trees).
+        approx: ``"inner"`` (every point in FREE cells: certified) or ``"outer"`` (no point in an
+            OCCUPIED cell).
+    """
+
+    def __init__(self, si: "ob.SpaceInformation", cmap: Any, *, approx: str = "inner") -> None:
+        super().__init__(si, cmap.robot)
+        if approx not in ("inner", "outer"):
+            raise PlanningError(f"a map walk is for approx inner or outer, not {approx!r}")
+        self.map = cmap
+        self.approx = approx
+        self._walk = cmap.segment_in_inner if approx == "inner" else cmap.segment_in_outer
+
+    def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
+        return bool(self._walk(qa, qb))
+
+
+class DiscreteMotionValidator(_Validator):
+    """OMPL's discrete motion check: test states at a fixed spacing (no guarantee in between).
+
+    As in OMPL's C++ ``DiscreteMotionValidator::checkMotion(s1, s2)``: s1 is assumed valid, s2 is
+    tested first, then the k - 1 interior states j / k (j = 1..k-1) in bisection order.
+
+    Args:
+        si: The OMPL space information.
+        robot: The robot (for the metric and the short way round on continuous joints).
+        resolution: Spacing [rad] of max-abs joint motion between tested states, or None.
+        fraction: OMPL's rule when ``resolution`` is None: spacing = fraction * the space's maximum
+            extent in its own metric (OMPL's default 0.01).
+        state_valid: Test of one configuration (a list [rad or m]) -> bool; default: OMPL's
+            ``si.isValid`` on an interpolated OMPL state (whatever checker is installed).
+    """
+
+    def __init__(self, si: "ob.SpaceInformation", robot: Robot, *, resolution: float | None = None,
+                 fraction: float | None = 0.01,
+                 state_valid: Callable[[Sequence[float]], bool] | None = None) -> None:
+        super().__init__(si, robot)
+        if resolution is None and fraction is None:
+            raise PlanningError("give a resolution [rad] or a fraction of the space's extent")
+        self.resolution = resolution
+        self.fraction = None if resolution is not None else fraction
+        self.si = si
+        if state_valid is None:
+            space = si.getStateSpace()
+            tmp = space.allocState()
+            write = self._write
+
+            def via_ompl(q: Sequence[float]) -> bool:
+                write(q, tmp)
+                space.enforceBounds(tmp)
+                return bool(si.isValid(tmp))
+
+            self._tmp = tmp  # keep the scratch state alive with the validator
+            state_valid = via_ompl
+        self.state_valid = state_valid
+
+    def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
+        qa_arr = np.asarray(qa, dtype=np.float64)
+        offsets, _ = discrete_steps(self.robot, qa_arr, np.asarray(qb, dtype=np.float64),
+                                    self.resolution, self.fraction)
+        k = offsets.shape[0]
+        test = self.state_valid
+        self.queries += 1
+        if not test(list(qb)):
+            return False
+        for j in bisection_order(k):
+            self.queries += 1
+            if not test((qa_arr + offsets[j - 1]).tolist()):
+                return False
+        return True
+
+
+def bisection_order(k: int) -> list[int]:
+    """Interior indices 1..k-1 in OMPL's order: middle first, then the middles of both halves."""
+    out: list[int] = []
+    if k < 2:
+        return out
+    queue = [(1, k - 1)]
+    head = 0
+    while head < len(queue):
+        lo, hi = queue[head]
+        head += 1
+        mid = (lo + hi) // 2
+        out.append(mid)
+        if lo < mid:
+            queue.append((lo, mid - 1))
+        if hi > mid:
+            queue.append((mid + 1, hi))
+    return out
+
+
+__all__ = ["CertifiedMotionValidator", "DiscreteMotionValidator", "MapWalkValidator",
+           "bisection_order"]
