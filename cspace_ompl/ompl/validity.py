@@ -331,10 +331,11 @@ def _set_counter(counter: list[int]) -> Callable[[Any, int], None]:
 
 
 def make_checker(si: "ob.SpaceInformation", approx: str, *, distance: ExactDistance | None = None,
-                 cmap: Any = None) -> _Checker:
+                 cmap: Any = None, fast: bool = True) -> _Checker:
     """The checker for one approximation (``"inner"``, ``"outer"`` or ``"exact"``).
 
-    A complete 2-D uniform grid gets the inlined fast path (:func:`_grid2_checker`).
+    A complete 2-D uniform grid gets the inlined fast path (:func:`_grid2_checker`) unless
+    ``fast`` is False (needed when the OMPL space is not laid out as :func:`make_space` does).
     """
     if approx == "exact":
         if distance is None:
@@ -344,9 +345,9 @@ def make_checker(si: "ob.SpaceInformation", approx: str, *, distance: ExactDista
         raise PlanningError(f"unknown approximation {approx!r}; valid: {', '.join(APPROXIMATIONS)}")
     if cmap is None:
         raise PlanningError(f"approx {approx!r} needs a certified map")
-    fast = _grid2_checker(si, cmap, approx)
-    if fast is not None:
-        return fast
+    quick = _grid2_checker(si, cmap, approx) if fast else None
+    if quick is not None:
+        return quick
     return InnerChecker(si, cmap) if approx == "inner" else OuterChecker(si, cmap)
 
 
