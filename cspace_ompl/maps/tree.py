@@ -752,7 +752,6 @@ class CellTree(CertifiedMap):
         pending = np.array(sorted(i for _, i in self._heap), dtype=np.int64)
         out = {
             "kind": np.array(self.kind),
-            "format_version": np.array(1),
             "lower": self.lower.copy(),
             "upper": self.upper.copy(),
             "weights": self.weights.copy(),

@@ -1,0 +1,851 @@
+"""Sample coverings with safety certificates (the seed's Section 4, corrected by ERRATA item 6).
+
+One exact distance query at a sample c gives the signed distance D_p of every pair p. Instead of
+thickening free samples by an arbitrary radius (which certifies nothing), a :class:`SampleCovering`
+keeps, around each sample, the region that the query *proves* free or occupied.
+
+Metric. With the ``link`` or ``joint`` bound, pair p's displacement bound over an offset dq is
+``coeff[p] @ |dq|`` (:mod:`cspace_ompl.bounds`, items 1-2). The covering uses one weighted-L1
+metric for all pairs,
+
+    dist(q', c) = sum_j w_j |dq_j| [m],  w = bound.joint_weights() = max_p coeff[p],
+
+with |dq_j| the angular difference |wrap(q'_j - c_j)| on continuous joints (the short way round:
+the bound integrates along the short segment, which is as valid as any other). With the
+``global`` bound the metric is L |dq|_2 (L = |Rj|_2, Cauchy-Schwarz, bounds.py item 2).
+
+FREE ball. Let rho_p = max_j coeff[p, j] / w_j <= 1 (over w_j > 0). Then
+coeff[p] @ |dq| <= rho_p * dist(q', c), and
+
+    r_free = min_p (D_p - tol) / rho_p     (pairs with rho_p = 0 only need D_p - tol > 0)
+
+certifies the open ball {q' : dist(q', c) < r_free} FREE when every D_p > tol: for q' in it and
+every pair, coeff[p] @ |dq| < rho_p r_free <= D_p - tol, so the true distance at q' is at least
+(D_p - tol) - coeff[p] @ |dq| > 0 (tol: backend error bound; 1-Lipschitz argument of bounds.py
+item 3). rho_p makes the ball larger than the plain r = min_p (D_p - tol) (which is the rho_p = 1
+case) whenever the closest pair does not involve the joint of largest weight; the tighter region
+would be the intersection over pairs of {coeff[p] @ |dq| < D_p - tol}, a polytope: the covering
+keeps a ball because its membership test, nearest-neighbour index and segment walk stay simple.
+For the global bound r_free = min_p (D_p - tol) in the metric L |dq|_2.
+
+OCCUPIED ball. A sample in collision whose convex pair p (``Pair.depth_exact``) has penetration
+depth PD_p = -D_p certifies {q' : dist(q', c) < (PD_p - tol) / rho_p} OCCUPIED: there
+coeff[p] @ |dq| < PD_p - tol, and bounds.py item 3 (OCCUPIED) shows every such configuration
+collides. The covering takes the best pair. Mesh pairs never certify occupancy.
+
+Radii are capped at twice the box diameter in the metric (a ball that large already holds the
+whole box), which keeps the index finite; capping only shrinks a region, so it is sound.
+
+Index. Balls live in flat arrays (centre, radius, label, margin). Membership of q in some ball of
+one label is answered exactly with a cKDTree on *lifted* points: ball i becomes the point
+(s * c_i, R - r_i) in n + 1 dimensions (s = w for L1, s = L for L2; R = the largest radius), and
+the query point is (s * q, 0). In L1 the lifted distance is dist(q, c_i) + R - r_i, below R iff
+dist(q, c_i) < r_i, so the nearest lifted point is the ball with the largest slack r_i - dist and
+a radius-R ball query returns exactly the balls that contain q; in L2 the lifted coordinate
+sqrt(R^2 - r_i^2) gives the same equivalence with squares. Continuous joints use the cKDTree's
+periodic box (period 2 pi w_j), which measures the angular difference. Every candidate is then
+re-checked with the exact metric, so the index only proposes. Balls added one at a time (lazy
+use) wait in an unindexed tail, checked by brute force, until it exceeds max(256, 10 % of the
+indexed balls); then the trees are rebuilt.
+
+Volume. The union of balls has no closed form: :meth:`SampleCovering.volume_estimate` is a Monte
+Carlo estimate with its standard error, while each individual label is exact.
+
+Cells. A covering has no cells; :meth:`SampleCovering.leaves` exports the axis-aligned box
+inscribed in each ball (half-widths r / (n w_j) for L1 balls, r / (L sqrt(n)) for L2 balls,
+shrunk by 1e-9 relative so the closed box is inside the open ball), clipped to the planning box
+(on a continuous joint the part of a box beyond +-pi is dropped).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import ConfigError, MapFileError, MapMismatch
+from .cells import CertifiedMap, Certifier, Label, VolumeFractions
+from .tree import _need, check_identity, clip_to_box, map_identity, segment_pieces
+
+log = logging.getLogger(__name__)
+
+_UNKNOWN, _FREE, _OCCUPIED = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCUPIED)
+
+SEQUENCES = ("halton", "sobol", "uniform")
+
+#: Smallest unindexed tail that triggers an index rebuild, and the relative one.
+REBUILD_MIN = 256
+REBUILD_FRACTION = 0.1
+
+#: Relative shrink of inscribed boxes (closed box inside the open ball).
+_INSCRIBED_SHRINK = 1e-9
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class CoveringVolume:
+    """Monte Carlo estimate of the certified fractions of the planning box.
+
+    Attributes:
+        free: Estimated FREE fraction (probes inside some free ball / probes).
+        occupied: Estimated OCCUPIED fraction.
+        free_stderr: Standard error sqrt(p (1 - p) / probes) of ``free``.
+        occupied_stderr: Standard error of ``occupied``.
+        probes: Number of uniform probe configurations.
+        queries: Distance queries spent on the covering.
+    """
+
+    free: float
+    occupied: float
+    free_stderr: float
+    occupied_stderr: float
+    probes: int
+    queries: int
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """Monte Carlo estimate of the dispersion of the samples in the planning box.
+
+    Attributes:
+        value: max over probes of the distance [m] (the covering metric) to the nearest sample;
+            a lower estimate of the true dispersion (a supremum over the whole box).
+        probes: Number of uniform probe configurations.
+        worst: The probe (n,) that attained it.
+    """
+
+    value: float
+    probes: int
+    worst: np.ndarray
+
+
+class _Index:
+    """Lifted cKDTree over the balls of one label (see the module docstring)."""
+
+    def __init__(self, ids: np.ndarray, X: np.ndarray, r: np.ndarray, p: int,
+                 boxsize: np.ndarray) -> None:
+        self.ids = ids
+        self.R = float(r.max()) if r.size else 0.0
+        lift = self.R - r if p == 1 else np.sqrt(np.maximum(self.R * self.R - r * r, 0.0))
+        pts = np.hstack([X, lift[:, None]])
+        box = np.append(boxsize, 3.0 * self.R + 1.0)
+        pts = np.minimum(pts, np.nextafter(box, 0.0))
+        self.tree = cKDTree(pts, boxsize=box) if ids.size else None
+        # Inflated query radius so rounding in the tree never hides a ball that contains q.
+        self.Rq = self.R * (1.0 + 1e-9) + 1e-12
+
+
+class SampleCovering(CertifiedMap):
+    """Certified balls around exactly evaluated samples.
+
+    Build with :meth:`start` + :meth:`build_step` (resumable), or use :meth:`lazy` and
+    :meth:`query_or_add`. Attributes ``robot``, ``lower``, ``upper``, ``bound_kind``,
+    ``weights (n,)`` [m/rad] (the metric's w; for the global bound the metric is L |dq|_2 and
+    ``weights`` is L per joint), ``metric`` (``"l1"`` or ``"l2"``), ``refining`` (bool, settable:
+    True makes :meth:`labels` / :meth:`label` / segment walks add samples where nothing is
+    certified), ``segment_query_limit`` (new samples one lazy segment walk may add).
+    """
+
+    kind = "samples"
+
+    # ------------------------------------------------------------------ construction
+    def __init__(self, certifier: Certifier, *, samples: int = 0, sequence: str = "halton",
+                 seed: int = 0, skip_covered: bool = True, round_size: int = 256,
+                 budget: int | None = None, lazy: bool = False) -> None:
+        self._setup(certifier, sequence, int(seed), bool(skip_covered), int(round_size), budget, lazy)
+        samples = int(samples)
+        if samples < 0:
+            raise ConfigError("<argument>", "samples", "must be >= 0")
+        self._samples = self._generate(samples)
+        self._next_sample = 0
+        self._round_todo = np.zeros(0, dtype=np.int64)
+        self._reserve(max(1024, samples))
+        self._rebuild()
+
+    @classmethod
+    def start(cls, certifier: Certifier, *, samples: int = 4096, sequence: str = "halton",
+              seed: int = 0, skip_covered: bool = True, round_size: int = 256,
+              budget: int | None = None) -> "SampleCovering":
+        """A covering ready to be built with :meth:`build_step` (no query spent yet).
+
+        Args:
+            certifier: Distance + bound.
+            samples: Number of candidate samples over the planning box.
+            sequence: ``"halton"`` / ``"sobol"`` (scrambled with ``seed``) or ``"uniform"``.
+            seed: Seed of the sampler.
+            skip_covered: Skip a candidate already inside a certified ball (decided per round of
+                ``round_size`` candidates against the balls certified before that round, so the
+                result does not depend on how the build is cut into steps).
+            round_size: Candidates per round.
+            budget: Largest number of distance queries (None: one per non-skipped candidate).
+        """
+        return cls(certifier, samples=samples, sequence=sequence, seed=seed,
+                   skip_covered=skip_covered, round_size=round_size, budget=budget, lazy=False)
+
+    @classmethod
+    def lazy(cls, certifier: Certifier) -> "SampleCovering":
+        """An empty covering that grows by :meth:`query_or_add` (and by lookups)."""
+        return cls(certifier, samples=0, lazy=True)
+
+    def _setup(self, certifier, sequence, seed, skip_covered, round_size, budget, lazy) -> None:
+        robot = certifier.robot
+        bound = certifier.bound
+        self.certifier = certifier
+        self.robot = robot
+        self.n = n = robot.n
+        self.lower = np.array(robot.lower, dtype=np.float64)
+        self.upper = np.array(robot.upper, dtype=np.float64)
+        self.bound_kind = bound.kind
+        if sequence not in SEQUENCES:
+            raise ConfigError("<argument>", "sequence",
+                              f"unknown sequence {sequence!r}; valid: {', '.join(SEQUENCES)}")
+        if budget is not None:
+            budget = int(budget)
+            if budget < 0:
+                raise ConfigError("<argument>", "budget", "must be >= 0 queries")
+        self.budget = budget
+        if round_size < 1:
+            raise ConfigError("<argument>", "round_size", "must be >= 1")
+        self.sequence, self.seed, self.skip_covered, self.round_size = sequence, seed, skip_covered, round_size
+        self.refining = bool(lazy)
+        self.segment_query_limit = 256
+        self._wraps = np.array(robot.wraps, dtype=bool)
+        self._any_wrap = bool(self._wraps.any())
+        self._tol = float(certifier.tol)
+        self._depth_exact = np.asarray(certifier.depth_exact, dtype=bool)
+        ext = np.where(self._wraps, math.pi, self.upper - self.lower)
+        if bound.kind == "global":
+            self.metric, self._p = "l2", 2
+            self.weights = np.full(n, float(bound.L))
+            self._rho = np.ones(bound.coeff.shape[0])
+            self._cap = 2.0 * float(bound.L) * float(np.linalg.norm(ext)) + 1e-12
+        else:
+            self.metric, self._p = "l1", 1
+            w = np.array(bound.joint_weights(), dtype=np.float64)
+            self.weights = w
+            coeff = np.asarray(bound.coeff, dtype=np.float64)
+            safe = np.where(w > 0, w, 1.0)
+            self._rho = (coeff / safe[None, :]).max(axis=1) if coeff.size else np.zeros(0)
+            self._cap = 2.0 * float(w @ ext) + 1e-12
+        s = self.weights
+        self._scale = s
+        span = (self.upper - self.lower) * s
+        self._boxsize = np.where(self._wraps, TWO_PI * s, 3.0 * span + 3.0 * self._cap + 1.0)
+        self._boxsize = np.where(self._boxsize > 0, self._boxsize, 1.0)
+        self._origin = np.where(self._wraps, -math.pi, self.lower)
+        self._box_volume = float(np.prod(self.upper - self.lower))
+
+    def _generate(self, count: int) -> np.ndarray:
+        n = self.n
+        if count == 0:
+            return np.zeros((0, n))
+        if self.sequence == "uniform":
+            U = np.random.default_rng(self.seed).random((count, n))
+        else:
+            from scipy.stats import qmc
+
+            eng = (qmc.Halton(d=n, scramble=True, seed=self.seed) if self.sequence == "halton"
+                   else qmc.Sobol(d=n, scramble=True, seed=self.seed))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # Sobol's "not a power of 2" balance warning
+                U = eng.random(count)
+        Q = self.lower + U * (self.upper - self.lower)
+        return np.minimum(Q, self.upper)
+
+    def _reserve(self, cap: int) -> None:
+        self._capn = cap
+        self._N = 0
+        self._C = np.empty((cap, self.n))
+        self._r = np.empty(cap)
+        self._lab = np.zeros(cap, dtype=np.uint8)
+        self._margin = np.empty(cap)
+
+    def _grow(self, extra: int) -> None:
+        need = self._N + extra
+        if need <= self._capn:
+            return
+        cap = max(need, 2 * self._capn)
+        for name in ("_C", "_r", "_lab", "_margin"):
+            old = getattr(self, name)
+            new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
+            new[:self._N] = old[:self._N]
+            setattr(self, name, new)
+        self._capn = cap
+
+    # ------------------------------------------------------------------ metric and index
+    def _scaled(self, X: np.ndarray) -> np.ndarray:
+        return (X - self._origin) * self._scale
+
+    def _dist(self, C: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Exact metric distance [m] from x (n,) or (m, n) to centres C (k, n) (broadcast)."""
+        dq = C - x
+        if self._any_wrap:
+            w = self._wraps
+            dq[..., w] = (dq[..., w] + math.pi) % TWO_PI - math.pi
+        dq = np.abs(dq)
+        if self._p == 1:
+            return dq @ self.weights
+        return self.weights[0] * np.sqrt(np.einsum("...j,...j->...", dq, dq))
+
+    def _rebuild(self) -> None:
+        N = self._N
+        lab, r = self._lab[:N], self._r[:N]
+        X = self._scaled(self._C[:N])
+        self._index = {}
+        for L in (_FREE, _OCCUPIED):
+            ids = np.flatnonzero((lab == L) & (r > 0))
+            self._index[L] = _Index(ids, X[ids], r[ids], self._p, self._boxsize)
+        self._n_indexed = N
+
+    def _maybe_rebuild(self) -> None:
+        tail = self._N - self._n_indexed
+        if tail > max(REBUILD_MIN, REBUILD_FRACTION * self._n_indexed):
+            self._rebuild()
+
+    def _lift_query(self, x: np.ndarray) -> np.ndarray:
+        xs = self._scaled(x)
+        return np.concatenate([xs, np.zeros(xs.shape[:-1] + (1,))], axis=-1)
+
+    def _containing(self, x: np.ndarray, L: int) -> np.ndarray:
+        """Ids of all balls of label L whose open ball contains x (n,), exact test."""
+        out = []
+        idx = self._index[L]
+        if idx.tree is not None:
+            cand = idx.tree.query_ball_point(self._lift_query(x), idx.Rq, p=self._p)
+            if cand:
+                ids = idx.ids[np.asarray(cand, dtype=np.int64)]
+                d = self._dist(self._C[ids], x)
+                out.append(ids[d < self._r[ids]])
+        s = self._n_indexed
+        if self._N > s:
+            tail = np.arange(s, self._N)
+            tail = tail[self._lab[s:self._N] == L]
+            if tail.size:
+                d = self._dist(self._C[tail], x)
+                out.append(tail[d < self._r[tail]])
+        if not out:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate(out)
+
+    def _find_one(self, x: np.ndarray, L: int) -> int:
+        """Id of a ball of label L containing x (the one of largest slack in the index), or -1."""
+        idx = self._index[L]
+        if idx.tree is not None:
+            dk, row = idx.tree.query(self._lift_query(x), k=1, p=self._p, distance_upper_bound=idx.Rq)
+            if row < idx.ids.size:
+                i = int(idx.ids[row])
+                if float(self._dist(self._C[i], x)) < self._r[i]:
+                    return i
+                hits = self._containing(x, L)  # rounding at a boundary: ask for all candidates
+                return int(hits[0]) if hits.size else -1
+        s = self._n_indexed
+        if self._N > s:
+            lab = self._lab[s:self._N]
+            d = self._dist(self._C[s:self._N], x)
+            hit = np.flatnonzero((lab == L) & (d < self._r[s:self._N]))
+            if hit.size:
+                return s + int(hit[0])
+        return -1
+
+    def _find_batch(self, X: np.ndarray, L: int) -> np.ndarray:
+        """(m,) bool: row inside some ball of label L (exact)."""
+        m = X.shape[0]
+        found = np.zeros(m, dtype=bool)
+        idx = self._index[L]
+        if idx.tree is not None and m:
+            dk, rows = idx.tree.query(self._lift_query(X), k=1, p=self._p, distance_upper_bound=idx.Rq)
+            near = np.flatnonzero(rows < idx.ids.size)
+            if near.size:
+                ids = idx.ids[rows[near]]
+                d = self._dist(self._C[ids], X[near])
+                ok = d < self._r[ids]
+                found[near[ok]] = True
+                for k in near[~ok].tolist():
+                    found[k] = self._containing(X[k], L).size > 0
+        s = self._n_indexed
+        tail = np.arange(s, self._N)
+        tail = tail[self._lab[s:self._N] == L] if tail.size else tail
+        if tail.size:
+            C, r = self._C[tail], self._r[tail]
+            rest = np.flatnonzero(~found)
+            chunk = max(1, int(4_000_000 // (tail.size * self.n)))
+            for a in range(0, rest.size, chunk):
+                rr = rest[a:a + chunk]
+                d = self._dist(C[None, :, :], X[rr][:, None, :])
+                found[rr] |= np.any(d < r[None, :], axis=1)
+        return found
+
+    # ------------------------------------------------------------------ certificates
+    def _balls(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(radius, label, margin) of the regions certified by pair distances D (m, P).
+
+        Proof: module docstring (FREE ball, OCCUPIED ball).
+        """
+        m, P = D.shape
+        tol, rho, cap = self._tol, self._rho, self._cap
+        if P == 0:
+            return np.full(m, cap), np.full(m, _FREE, dtype=np.uint8), np.full(m, np.inf)
+        Dm = D - tol
+        margin = Dm.min(axis=1)
+        free = margin > 0.0
+        pos = rho > 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if pos.any():
+                r_free = np.min(Dm[:, pos] / rho[pos][None, :], axis=1)
+            else:
+                r_free = np.full(m, np.inf)
+            PDm = np.where(self._depth_exact[None, :], -D - tol, -np.inf)
+            r_occ_pairs = np.where(pos[None, :], PDm / np.where(pos, rho, 1.0)[None, :],
+                                   np.where(PDm > 0.0, np.inf, -np.inf))
+            r_occ = r_occ_pairs.max(axis=1)
+        occ = ~free & (r_occ > 0.0)
+        radius = np.zeros(m)
+        radius[free] = np.minimum(r_free[free], cap)
+        radius[occ] = np.minimum(r_occ[occ], cap)
+        label = np.zeros(m, dtype=np.uint8)
+        label[free] = _FREE
+        label[occ] = _OCCUPIED
+        out_margin = margin.copy()
+        out_margin[occ] = np.max(PDm[occ], axis=1)
+        return radius, label, out_margin
+
+    def _add(self, X: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """Append samples X (m, n) with pair distances D; returns their ids."""
+        r, lab, margin = self._balls(D)
+        k = X.shape[0]
+        self._grow(k)
+        s = self._N
+        self._C[s:s + k] = X
+        self._r[s:s + k] = r
+        self._lab[s:s + k] = lab
+        self._margin[s:s + k] = margin
+        self._N += k
+        self._maybe_rebuild()
+        return np.arange(s, s + k)
+
+    def _point_label(self, D: np.ndarray) -> int:
+        """Exact verdict at the sample itself: FREE if every pair is beyond tol, OCCUPIED if some
+        pair is below -tol, else UNKNOWN."""
+        if D.size == 0:
+            return _FREE
+        dmin = float(D.min())
+        if dmin > self._tol:
+            return _FREE
+        if dmin < -self._tol:
+            return _OCCUPIED
+        return _UNKNOWN
+
+    # ------------------------------------------------------------------ building
+    def build_step(self, max_queries: int) -> bool:
+        """Evaluate at most ``max_queries`` samples; True when every candidate is done."""
+        if max_queries < 1:
+            raise ConfigError("<argument>", "max_queries", "must be at least 1")
+        left = int(max_queries)
+        if self.budget is not None:
+            left = min(left, self.budget - self._N)
+        total = self._samples.shape[0]
+        while left > 0:
+            if self._round_todo.size == 0:
+                if self._next_sample >= total:
+                    break
+                a = self._next_sample
+                b = min(total, a + self.round_size)
+                ids = np.arange(a, b)
+                if self.skip_covered and self._N:
+                    X = self._samples[a:b]
+                    covered = self._find_batch(X, _FREE) | self._find_batch(X, _OCCUPIED)
+                    ids = ids[~covered]
+                self._round_todo = ids
+                self._next_sample = b
+                continue
+            k = min(left, self._round_todo.size)
+            batch, self._round_todo = self._round_todo[:k], self._round_todo[k:]
+            X = self._samples[batch]
+            self._add(X, self.certifier.distance.pair_distances_batch(X))
+            left -= k
+        if self.budget is not None and self._N >= self.budget:
+            return True
+        return self._next_sample >= total and self._round_todo.size == 0
+
+    def build_progress(self) -> tuple[int, int]:
+        """(candidates processed, candidates in total); skipped candidates count as processed."""
+        return self._next_sample - int(self._round_todo.size), int(self._samples.shape[0])
+
+    def build(self, step: int = 4096) -> "SampleCovering":
+        """Run :meth:`build_step` until complete (convenience); returns self."""
+        while not self.build_step(step):
+            pass
+        return self
+
+    # ------------------------------------------------------------------ lookup
+    def _prep_point(self, q) -> np.ndarray | None:
+        x = np.array(q, dtype=np.float64).reshape(-1)
+        if x.shape[0] != self.n:
+            raise ConfigError("<argument>", "q", f"expected {self.n} joint values, got {x.shape[0]}")
+        if self._any_wrap:
+            w = self._wraps
+            x[w] = (x[w] + math.pi) % TWO_PI - math.pi
+        if np.any(x < self.lower) or np.any(x > self.upper):
+            return None
+        return x
+
+    def _lookup(self, x: np.ndarray) -> int:
+        if self._find_one(x, _FREE) >= 0:
+            return _FREE
+        if self._find_one(x, _OCCUPIED) >= 0:
+            return _OCCUPIED
+        return _UNKNOWN
+
+    def label(self, q: np.ndarray) -> Label:
+        """Label of one configuration (adds a sample there when ``refining`` and uncovered)."""
+        if self.refining:
+            return self.query_or_add(q)
+        x = self._prep_point(q)
+        return Label.UNKNOWN if x is None else Label(self._lookup(x))
+
+    def query_or_add(self, q: np.ndarray) -> Label:
+        """Label of q; when no certified ball holds it, one exact query at q (which certifies a
+        new ball around q) decides. Configurations outside the box are UNKNOWN (no query).
+
+        Returns the certified label of q: FREE/OCCUPIED from a ball, or the exact verdict at q
+        itself (FREE when every pair distance exceeds tol, OCCUPIED when one is below -tol).
+        """
+        x = self._prep_point(q)
+        if x is None:
+            return Label.UNKNOWN
+        lab = self._lookup(x)
+        if lab != _UNKNOWN:
+            return Label(lab)
+        D = self.certifier.distance.pair_distances_batch(x[None, :])
+        self._add(x[None, :], D)
+        return Label(self._point_label(D[0]))
+
+    def labels(self, Q: np.ndarray) -> np.ndarray:
+        """Labels (m,) uint8 (vectorised lookup; with ``refining``, row by row query_or_add)."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        if self.refining:
+            return np.array([int(self.query_or_add(q)) for q in Q], dtype=np.uint8)
+        out = np.zeros(Q.shape[0], dtype=np.uint8)
+        X = self.robot.wrap(Q) if self._any_wrap else Q
+        inside = np.flatnonzero(np.all((X >= self.lower) & (X <= self.upper), axis=1))
+        Xi = X[inside]
+        free = self._find_batch(Xi, _FREE)
+        out[inside[free]] = _FREE
+        rest = np.flatnonzero(~free)
+        occ = self._find_batch(Xi[rest], _OCCUPIED)
+        out[inside[rest[occ]]] = _OCCUPIED
+        return out
+
+    def clearances(self, Q: np.ndarray) -> np.ndarray:
+        """Certified clearance [m]: max over free balls holding q of max(margin_i - dist, 0).
+
+        margin_i = min_p (D_p - tol) at the centre and dist(q, c_i) >= coeff[p] @ |dq| for every
+        pair, so margin_i - dist is a lower bound on every pair distance at q; inside the ball q
+        is proven free, so 0 is one too. -inf where no free ball holds q.
+        """
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        out = np.full(Q.shape[0], -np.inf)
+        for k, q in enumerate(Q):
+            x = self._prep_point(q)
+            if x is None:
+                continue
+            ids = self._containing(x, _FREE)
+            if ids.size:
+                d = self._dist(self._C[ids], x)
+                out[k] = float(np.max(np.maximum(self._margin[ids] - d, 0.0)))
+        return out
+
+    # ------------------------------------------------------------------ segments
+    def _image(self, c: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The centre's copy (shifted by 2 pi on continuous joints) nearest to x."""
+        if not self._any_wrap:
+            return c
+        c = c.copy()
+        w = self._wraps
+        c[w] += TWO_PI * np.round((x[w] - c[w]) / TWO_PI)
+        return c
+
+    def _f(self, e: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Metric norm of e + t d (no wrapping) at parameters t (k,)."""
+        v = np.abs(e[None, :] + np.asarray(t)[:, None] * d[None, :])
+        if self._p == 1:
+            return v @ self.weights
+        return self.weights[0] * np.sqrt(np.sum(v * v, axis=1))
+
+    def _exit(self, e: np.ndarray, d: np.ndarray, r: float, t: float) -> float:
+        """Largest t' >= t with |e + s d| < r for s in [t, t') (convex in s), assuming it holds
+        at t. L1: piecewise linear, walk the kinks; L2: the larger root of a quadratic."""
+        if self._p == 2:
+            L = self.weights[0]
+            a = L * L * float(d @ d)
+            if a == 0.0:
+                return math.inf
+            b = 2.0 * L * L * float(e @ d)
+            c = L * L * float(e @ e) - r * r
+            disc = max(b * b - 4.0 * a * c, 0.0)
+            return (-b + math.sqrt(disc)) / (2.0 * a)
+        w = self.weights
+        act = (d != 0.0) & (w > 0.0)
+        if not act.any():
+            return math.inf
+        kinks = -e[act] / d[act]
+        kinks = np.sort(kinks[kinks > t])
+        s = t
+        fs = float(self._f(e, d, [s])[0])
+        for bp in list(kinks.tolist()) + [math.inf]:
+            mid = s + 1.0 if bp == math.inf else 0.5 * (s + bp)
+            sign = np.sign(e + mid * d)
+            slope = float(np.sum(w * d * sign))
+            if slope > 0.0:
+                root = s + (r - fs) / slope
+                if root <= bp:
+                    return root
+            if bp == math.inf:
+                return math.inf
+            fs = float(self._f(e, d, [bp])[0])
+            s = bp
+        return math.inf
+
+    def _min_on(self, e: np.ndarray, d: np.ndarray, t0: float, t1: float) -> float:
+        """min over t in [t0, t1] of the metric norm of e + t d (convex: endpoints and kinks)."""
+        if self._p == 2:
+            dd = float(d @ d)
+            ts = [t0, t1]
+            if dd > 0.0:
+                ts.append(min(max(-float(e @ d) / dd, t0), t1))
+            return float(self._f(e, d, ts).min())
+        act = d != 0.0
+        kinks = -e[act] / d[act]
+        kinks = kinks[(kinks > t0) & (kinks < t1)]
+        ts = np.concatenate([[t0, t1], kinks])
+        return float(self._f(e, d, ts).min())
+
+    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True when the segment qa -> qb (short way round) lies in the union of FREE balls.
+
+        Walk: at parameter t take every free ball holding the point, the furthest exact exit
+        parameter among them (:meth:`_exit`, on the ball's copy nearest the point), and continue
+        from there; the union of open balls is open, so a covered segment always has a ball
+        holding the exit point. With ``refining``, an uncovered point gets an exact query (a new
+        ball centred on it), at most ``segment_query_limit`` per call.
+        """
+        added = 0
+        for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
+            lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
+            if lo_t > t0 or hi_t < t1:
+                return False
+            t = t0
+            while True:
+                x = a + t * d
+                if self._any_wrap:
+                    x = np.minimum(np.maximum(x, self.lower), self.upper)
+                ids = self._containing(x, _FREE)
+                if ids.size == 0 and self.refining and added < self.segment_query_limit:
+                    xq = self.robot.wrap(x) if self._any_wrap else x
+                    D = self.certifier.distance.pair_distances_batch(xq[None, :])
+                    added += 1
+                    new = self._add(xq[None, :], D)
+                    if self._lab[new[0]] != _FREE:
+                        return False
+                    ids = new
+                best = -math.inf
+                for i in ids.tolist():
+                    c = self._image(self._C[i], x)
+                    best = max(best, self._exit(a - c, d, float(self._r[i]), t))
+                    if best >= t1:
+                        break
+                if best >= t1:
+                    break
+                if best <= t:
+                    return False
+                t = best
+        return True
+
+    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """True unless the segment enters an OCCUPIED ball (exact: the minimum over the segment
+        of the metric distance to each nearby ball's centre copies is a convex piecewise-linear
+        (L1) or quadratic (L2) minimisation, solved at its kinks / vertex)."""
+        idx = self._index[_OCCUPIED]
+        s = self._n_indexed
+        tail = np.arange(s, self._N)
+        tail = tail[self._lab[s:self._N] == _OCCUPIED] if tail.size else tail
+        for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
+            lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
+            if lo_t > hi_t:
+                continue
+            mid = a + 0.5 * (lo_t + hi_t) * d
+            half = 0.5 * (hi_t - lo_t) * float(self._f(np.zeros(self.n), d, [1.0])[0])
+            cands = [tail]
+            if idx.tree is not None:
+                hit = idx.tree.query_ball_point(self._lift_query(mid), idx.Rq + half * (1 + 1e-9),
+                                                p=self._p)
+                if hit:
+                    cands.append(idx.ids[np.asarray(hit, dtype=np.int64)])
+            ids = np.concatenate(cands)
+            xa, xb = a + lo_t * d, a + hi_t * d
+            xlo, xhi = np.minimum(xa, xb), np.maximum(xa, xb)
+            for i in ids.tolist():
+                r = float(self._r[i])
+                for c in self._images_near(self._C[i], r, xlo, xhi):
+                    if self._min_on(a - c, d, lo_t, hi_t) < r:
+                        return False
+        return True
+
+    def _images_near(self, c: np.ndarray, r: float, xlo: np.ndarray, xhi: np.ndarray):
+        """Copies of centre c (shifts of 2 pi on continuous joints) that can reach the slab
+        [xlo, xhi] within metric radius r (a per-joint necessary condition)."""
+        if not self._any_wrap:
+            yield c
+            return
+        opts = []
+        for j in range(self.n):
+            if not self._wraps[j]:
+                opts.append([0.0])
+                continue
+            reach = r / self.weights[j] if self.weights[j] > 0 else math.inf
+            ks = []
+            for k in (-1.0, 0.0, 1.0):
+                cj = c[j] + TWO_PI * k
+                gap = max(xlo[j] - cj, cj - xhi[j], 0.0)
+                if gap < reach:
+                    ks.append(k)
+            opts.append(ks)
+        import itertools
+
+        for combo in itertools.product(*opts):
+            yield c + TWO_PI * np.asarray(combo) * self._wraps
+
+    # ------------------------------------------------------------------ summaries
+    @property
+    def queries(self) -> int:
+        """Distance queries spent (samples evaluated)."""
+        return self._N
+
+    @property
+    def ball_count(self) -> int:
+        return self._N
+
+    def balls(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(centres (N, n), radius (N,) [m], label (N,) uint8, margin (N,) [m])``: every sample
+        evaluated (UNKNOWN samples have radius 0)."""
+        N = self._N
+        return (self._C[:N].copy(), self._r[:N].copy(), self._lab[:N].copy(),
+                self._margin[:N].copy())
+
+    def volume_estimate(self, probes: int = 20000, seed: int = 12345) -> CoveringVolume:
+        """Monte Carlo fractions of the box inside FREE / OCCUPIED balls, with standard errors."""
+        rng = np.random.default_rng(seed)
+        P = self.lower + rng.random((probes, self.n)) * (self.upper - self.lower)
+        saved, self.refining = self.refining, False
+        try:
+            lab = self.labels(P)
+        finally:
+            self.refining = saved
+        f = float(np.mean(lab == _FREE))
+        o = float(np.mean(lab == _OCCUPIED))
+        return CoveringVolume(f, o, math.sqrt(f * (1 - f) / probes), math.sqrt(o * (1 - o) / probes),
+                              probes, self.queries)
+
+    def volume_fractions(self) -> VolumeFractions:
+        """Monte Carlo estimate (20000 seeded probes, see :meth:`volume_estimate`)."""
+        v = self.volume_estimate()
+        return VolumeFractions(v.free, v.occupied, max(0.0, 1.0 - v.free - v.occupied), self.queries)
+
+    def dispersion(self, probes: int = 20000, seed: int = 54321) -> Dispersion:
+        """Monte Carlo dispersion [m]: max over probes of the metric distance to the nearest
+        sample (all samples, whatever their label)."""
+        rng = np.random.default_rng(seed)
+        P = self.lower + rng.random((probes, self.n)) * (self.upper - self.lower)
+        if self._N == 0:
+            return Dispersion(math.inf, probes, P[0])
+        X = np.minimum(self._scaled(self._C[:self._N]), np.nextafter(self._boxsize, 0.0))
+        tree = cKDTree(X, boxsize=self._boxsize)
+        d, _ = tree.query(self._scaled(P), k=1, p=self._p)
+        k = int(np.argmax(d))
+        return Dispersion(float(d[k]), probes, P[k])
+
+    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Axis-aligned boxes inscribed in each FREE / OCCUPIED ball (module docstring, Cells)."""
+        N = self._N
+        keep = np.flatnonzero((self._lab[:N] != _UNKNOWN) & (self._r[:N] > 0))
+        C, r = self._C[keep], self._r[keep]
+        n = self.n
+        with np.errstate(divide="ignore"):
+            if self._p == 1:
+                h = r[:, None] / (n * self.weights[None, :])
+            else:
+                h = np.repeat((r / (self.weights[0] * math.sqrt(n)))[:, None], n, axis=1)
+        h = h * (1.0 - _INSCRIBED_SHRINK)
+        lo = np.maximum(C - h, self.lower)
+        hi = np.minimum(C + h, self.upper)
+        return lo, hi, self._lab[keep].copy()
+
+    # ------------------------------------------------------------------ persistence
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Full state (balls, pending candidates, parameters) as plain numpy arrays."""
+        N = self._N
+        out = {
+            "kind": np.array(self.kind),
+            "lower": self.lower.copy(),
+            "upper": self.upper.copy(),
+            "weights": self.weights.copy(),
+            "metric": np.array(self.metric),
+            "sequence": np.array(self.sequence),
+            "seed": np.array(self.seed),
+            "skip_covered": np.array(self.skip_covered),
+            "round_size": np.array(self.round_size),
+            "budget": np.array(-1 if self.budget is None else self.budget),
+            "refining": np.array(self.refining),
+            "centres": self._C[:N].copy(),
+            "radius": self._r[:N].copy(),
+            "label": self._lab[:N].copy(),
+            "margin": self._margin[:N].copy(),
+            "candidates": self._samples.copy(),
+            "next_candidate": np.array(self._next_sample),
+            "round_todo": self._round_todo.astype(np.int64),
+        }
+        out.update(map_identity(self.certifier))
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> "SampleCovering":
+        """Rebuild a covering (and its pending candidates) from :meth:`to_arrays` output.
+
+        Raises:
+            MapFileError: a field is missing or inconsistent.
+            MapMismatch: built for another robot, scene, bound, or a looser backend tolerance.
+        """
+        if str(_need(arrays, "kind")) != cls.kind:
+            raise MapFileError(f"expected a map of kind {cls.kind!r}, found {str(arrays['kind'])!r}")
+        check_identity(arrays, certifier)
+        self = cls.__new__(cls)
+        self._setup(certifier, str(_need(arrays, "sequence")), int(_need(arrays, "seed")),
+                    bool(_need(arrays, "skip_covered")), int(_need(arrays, "round_size")),
+                    None if int(_need(arrays, "budget")) < 0 else int(_need(arrays, "budget")),
+                    bool(_need(arrays, "refining")))
+        if not np.array_equal(np.asarray(arrays["weights"]), self.weights):
+            raise MapMismatch("bound weights", repr(self.weights.tolist()),
+                              repr(np.asarray(arrays["weights"]).tolist()))
+        C = np.asarray(_need(arrays, "centres"), dtype=np.float64).reshape(-1, self.n)
+        N = C.shape[0]
+        self._reserve(max(1024, 2 * N))
+        self._N = N
+        self._C[:N] = C
+        for key, name in (("radius", "_r"), ("label", "_lab"), ("margin", "_margin")):
+            v = np.asarray(_need(arrays, key))
+            if v.shape != (N,):
+                raise MapFileError(f"{key} has shape {v.shape}, expected ({N},)")
+            getattr(self, name)[:N] = v
+        self._samples = np.asarray(_need(arrays, "candidates"), dtype=np.float64).reshape(-1, self.n)
+        self._next_sample = int(_need(arrays, "next_candidate"))
+        self._round_todo = np.asarray(_need(arrays, "round_todo"), dtype=np.int64)
+        self._rebuild()
+        return self
+
+
+__all__ = ["CoveringVolume", "Dispersion", "SEQUENCES", "SampleCovering"]
