@@ -1,0 +1,287 @@
+"""SampleCovering: soundness of every certified ball, exact index, walks, resume, lazy use."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+
+from cspace_ompl.errors import ConfigError, MapMismatch
+from cspace_ompl.maps.cells import Label
+from cspace_ompl.maps.covering import REBUILD_MIN, SampleCovering
+
+from test_tree import dense, panda_table_certifier, problem_certifier
+
+
+@pytest.fixture(scope="module")
+def seed_cert():
+    return problem_certifier("seed_2r")
+
+
+@pytest.fixture(scope="module")
+def seed_cov(seed_cert) -> SampleCovering:
+    return SampleCovering.start(seed_cert, samples=2000, seed=3).build()
+
+
+def ball_probes(cov: SampleCovering, c: np.ndarray, r: float, rng: np.random.Generator,
+                k: int = 12) -> np.ndarray:
+    """Random points inside the ball, random points on its boundary shrunk by 1e-9, and the 2n
+    vertices (L1) / axis points (L2) shrunk by 1e-9, in the covering's metric."""
+    n = c.shape[0]
+    shrink = 1.0 - 1e-9
+    u = rng.normal(size=(k, n))
+    if cov.metric == "l1":
+        u /= (np.abs(u) @ cov.weights)[:, None]
+        axis = np.eye(n) / cov.weights[:, None]
+    else:
+        u /= (cov.weights[0] * np.linalg.norm(u, axis=1))[:, None]
+        axis = np.eye(n) / cov.weights[0]
+    inside = c + u * r * rng.random((k, 1)) ** (1.0 / n)
+    boundary = c + u * r * shrink
+    vertices = np.vstack([c + s * axis * r * shrink for s in (-1.0, 1.0)])
+    return np.vstack([c[None, :], inside, boundary, vertices])
+
+
+def assert_balls_sound(cov: SampleCovering, cert, rng, max_balls: int | None = None) -> tuple[int, int]:
+    C, R, L, _ = cov.balls()
+    counts = []
+    for want in (Label.FREE, Label.OCCUPIED):
+        ids = np.flatnonzero((L == want) & (R > 0))
+        if max_balls is not None and ids.size > max_balls:
+            ids = rng.choice(ids, max_balls, replace=False)
+        if ids.size == 0:
+            counts.append(0)
+            continue
+        P = np.vstack([ball_probes(cov, C[i], R[i], rng) for i in ids])
+        P = cov.robot.wrap(P)
+        inbox = np.all((P >= cov.lower) & (P <= cov.upper), axis=1)  # revolute limits
+        d = cert.distance.distance_batch(P[inbox])
+        if want == Label.FREE:
+            assert np.all(d > 0.0), f"FREE ball holds a colliding configuration (d = {d.min():.3g})"
+        else:
+            assert np.all(d <= 0.0), f"OCCUPIED ball holds a free configuration (d = {d.max():.3g})"
+        counts.append(int(ids.size))
+    return counts[0], counts[1]
+
+
+# ---------------------------------------------------------------------------- soundness
+def test_seed_2r_balls_sound(seed_cov, seed_cert):
+    nf, no = assert_balls_sound(seed_cov, seed_cert, np.random.default_rng(0))
+    assert nf > 50 and no > 50
+
+
+@pytest.mark.parametrize("bound", ["global", "joint"])
+def test_seed_2r_other_bounds_sound(bound):
+    cert = problem_certifier("seed_2r", bound)
+    cov = SampleCovering.start(cert, samples=600, sequence="sobol", seed=1).build()
+    assert cov.metric == ("l2" if bound == "global" else "l1")
+    assert_balls_sound(cov, cert, np.random.default_rng(1), max_balls=200)
+
+
+def test_three_link_balls_sound():
+    cert = problem_certifier("three_link")
+    cov = SampleCovering.start(cert, samples=800, sequence="uniform", seed=2).build()
+    nf, _ = assert_balls_sound(cov, cert, np.random.default_rng(2), max_balls=300)
+    assert nf > 0
+
+
+def test_labels_exact_and_fast_path_agrees(seed_cov, seed_cert):
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-np.pi, np.pi, size=(4000, 2))
+    lab = seed_cov.labels(Q)
+    d = seed_cert.distance.distance_batch(Q)
+    assert np.all(d[lab == Label.FREE] > 0.0)
+    assert np.all(d[lab == Label.OCCUPIED] <= 0.0)
+    assert np.mean(lab != Label.UNKNOWN) > 0.7
+    single = np.array([int(seed_cov.label(q)) for q in Q[:400]])
+    np.testing.assert_array_equal(single, lab[:400])
+    # Brute force over every ball: the index neither misses nor invents a ball.
+    C, R, L, _ = seed_cov.balls()
+    diff = np.abs((Q[:400, None, :] - C[None, :, :] + np.pi) % (2 * np.pi) - np.pi)
+    inside = diff @ seed_cov.weights < R[None, :]
+    brute = np.where((inside & (L == Label.FREE)).any(1), 1, np.where((inside & (L == Label.OCCUPIED)).any(1), 2, 0))
+    np.testing.assert_array_equal(brute, lab[:400])
+    clear = seed_cov.clearances(Q[:300])
+    free = lab[:300] == Label.FREE
+    assert np.all(clear[free] >= 0.0) and np.all(clear[free] <= d[:300][free])
+    assert np.all(np.isneginf(clear[~free]))
+
+
+def test_wraparound(seed_cov):
+    rng = np.random.default_rng(4)
+    Q = rng.uniform(-np.pi, np.pi, size=(500, 2))
+    shift = rng.integers(-2, 3, size=(500, 2)) * 2 * np.pi
+    np.testing.assert_array_equal(seed_cov.labels(Q), seed_cov.labels(Q + shift))
+    # A free ball centred next to theta1 = pi reaches across to -pi.
+    C, R, L, _ = seed_cov.balls()
+    w = seed_cov.weights
+    near = np.flatnonzero((L == Label.FREE) & (np.pi - C[:, 0] < 0.3 * R / w[0]))
+    assert near.size
+    i = int(near[0])
+    q = C[i].copy()
+    q[0] = q[0] + 0.6 * R[i] / w[0] - 2 * np.pi  # past the seam, inside the ball
+    assert q[0] < -np.pi + 0.6 * R[i] / w[0]
+    assert seed_cov.label(q) == Label.FREE
+
+
+# ---------------------------------------------------------------------------- lazy use, index
+def test_query_or_add_costs_one_query_when_uncovered(seed_cert):
+    cov = SampleCovering.lazy(seed_cert)
+    q = np.array([2.4, 0.3])
+    assert cov.query_or_add(q) == Label.FREE
+    assert cov.queries == 1
+    assert cov.query_or_add(q + 1e-3) == Label.FREE
+    assert cov.queries == 1
+    q_occ = np.array([0.0, 0.0])  # link 1 along +x crosses the second box
+    assert cov.query_or_add(q_occ) == Label.OCCUPIED
+    assert cov.queries == 2
+    assert cov.label(q_occ + 1e-4) == Label.OCCUPIED
+    assert cov.queries == 2
+
+
+def test_index_stays_exact_while_growing(seed_cert):
+    cov = SampleCovering.lazy(seed_cert)
+    rng = np.random.default_rng(5)
+    probes = rng.uniform(-np.pi, np.pi, size=(300, 2))
+    for k, q in enumerate(rng.uniform(-np.pi, np.pi, size=(3 * REBUILD_MIN + 50, 2))):
+        cov.query_or_add(q)
+        if k % 197 == 0 or k == 3 * REBUILD_MIN + 49:
+            cov.refining = False
+            lab = cov.labels(probes)
+            cov.refining = True
+            C, R, L, _ = cov.balls()
+            diff = np.abs((probes[:, None, :] - C[None, :, :] + np.pi) % (2 * np.pi) - np.pi)
+            inside = diff @ cov.weights < R[None, :]
+            brute = np.where((inside & (L == 1)).any(1), 1, np.where((inside & (L == 2)).any(1), 2, 0))
+            np.testing.assert_array_equal(lab, brute)
+    assert cov._n_indexed > 0 and cov.queries <= 3 * REBUILD_MIN + 50
+
+
+def test_lazy_panda_table():
+    cert = panda_table_certifier()
+    robot = cert.robot
+    cov = SampleCovering.lazy(cert)
+    rng = np.random.default_rng(6)
+    Q = rng.uniform(robot.lower, robot.upper, size=(60, 7))
+    lab = np.array([int(cov.query_or_add(q)) for q in Q])
+    d = cert.distance.distance_batch(Q)
+    assert np.all(d[lab == Label.FREE] > 0.0) and np.all(d[lab == Label.OCCUPIED] <= 0.0)
+    assert cov.queries <= 60
+    near = Q[lab == Label.FREE][:5]
+    spent = cov.queries
+    for q in near:
+        assert cov.query_or_add(q + 1e-6) == Label.FREE
+    assert cov.queries == spent
+    nf, _ = assert_balls_sound(cov, cert, rng, max_balls=40)
+    assert nf > 0
+
+
+# ---------------------------------------------------------------------------- segments
+def test_exit_parameter_is_exact(seed_cov):
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        e = rng.normal(size=2) * 0.1
+        d = rng.normal(size=2)
+        r = float(np.abs(e) @ seed_cov.weights) + 0.2
+        t = seed_cov._exit(e, d, r, 0.0)
+        assert math.isfinite(t) and t > 0
+        f = lambda s: float(np.abs(e + s * d) @ seed_cov.weights)  # noqa: E731
+        assert f(t) == pytest.approx(r, rel=1e-9)
+        assert f(t * (1 - 1e-6)) < r
+        ts = np.linspace(-1.0, 2.0, 3001)
+        sampled = min(f(s) for s in ts)
+        exact = seed_cov._min_on(e, d, -1.0, 2.0)
+        assert exact <= sampled + 1e-12
+        assert exact >= sampled - float(np.abs(d) @ seed_cov.weights) * 1e-3
+
+
+def test_segment_walks_sound(seed_cov, seed_cert):
+    robot = seed_cert.robot
+    rng = np.random.default_rng(8)
+    inner = hits = 0
+    for _ in range(250):
+        qa = rng.uniform(-np.pi, np.pi, 2)
+        qb = qa + rng.normal(scale=0.4, size=2)
+        P = dense(robot, qa, qb)
+        if seed_cov.segment_in_inner(qa, qb):
+            inner += 1
+            assert np.all(seed_cov.labels(P) == Label.FREE)
+            assert np.all(seed_cert.distance.distance_batch(P) > 0.0)
+            assert seed_cov.segment_in_outer(qa, qb)
+        if not seed_cov.segment_in_outer(qa, qb):
+            hits += 1
+            assert seed_cert.distance.distance_batch(dense(robot, qa, qb, 4000)).min() < 0.01
+    assert inner > 30 and hits > 30
+
+
+def test_segment_across_the_seam(seed_cert):
+    cov = SampleCovering.lazy(seed_cert)
+    qa, qb = np.array([np.pi - 0.05, 0.3]), np.array([-np.pi + 0.05, 0.35])
+    assert cov.segment_in_inner(qa, qb)  # refining: adds balls along the way
+    spent = cov.queries
+    assert 0 < spent < 10
+    cov.refining = False
+    assert cov.segment_in_inner(qb, qa)
+    assert cov.queries == spent
+    assert cov.segment_in_outer(qa, qb)
+
+
+def test_leaves_are_inscribed(seed_cov, seed_cert):
+    lo, hi, lab = seed_cov.leaves()
+    assert lo.shape[0] == int(np.sum((seed_cov.balls()[2] != 0) & (seed_cov.balls()[1] > 0)))
+    rng = np.random.default_rng(9)
+    ids = rng.choice(lo.shape[0], 200, replace=False)
+    corners = np.vstack([np.stack([lo[i], hi[i], [lo[i, 0], hi[i, 1]], [hi[i, 0], lo[i, 1]]]) for i in ids])
+    got = np.repeat(lab[ids], 4)
+    np.testing.assert_array_equal(seed_cov.labels(corners), got)
+    d = seed_cert.distance.distance_batch(corners)
+    assert np.all(d[got == Label.FREE] > 0.0) and np.all(d[got == Label.OCCUPIED] <= 0.0)
+
+
+# ---------------------------------------------------------------------------- build, resume
+def _same_arrays(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_interrupted_build_is_bit_identical(seed_cert):
+    ref = SampleCovering.start(seed_cert, samples=900, seed=11, round_size=64).build()
+    cov = SampleCovering.start(seed_cert, samples=900, seed=11, round_size=64)
+    for step in (1, 5, 100, 37):
+        cov.build_step(step)
+        cov = SampleCovering.from_arrays(cov.to_arrays(), seed_cert)
+    while not cov.build_step(29):
+        pass
+    assert _same_arrays(ref.to_arrays(), cov.to_arrays())
+    done, total = cov.build_progress()
+    assert done == total == 900
+    assert ref.queries < 900  # covered candidates were skipped
+
+
+def test_budget_and_estimates(seed_cert):
+    small = SampleCovering.start(seed_cert, samples=2000, seed=2, budget=150).build()
+    assert small.queries == 150
+    big = SampleCovering.start(seed_cert, samples=2000, seed=2).build()
+    vs, vb = small.volume_estimate(), big.volume_estimate()
+    assert 0.0 < vs.free_stderr < 0.01
+    assert vb.free > vs.free
+    assert big.dispersion().value < small.dispersion().value
+    vf = big.volume_fractions()
+    assert vf.queries == big.queries and abs(vf.free + vf.occupied + vf.unknown - 1.0) < 1e-12
+
+
+def test_arrays_plain_and_checked(seed_cov, seed_cert):
+    arrays = seed_cov.to_arrays()
+    assert all(v.dtype.kind in "biufU" for v in arrays.values())
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    buf.seek(0)
+    with np.load(buf, allow_pickle=False) as f:
+        back = SampleCovering.from_arrays({k: f[k] for k in f.files}, seed_cert)
+    Q = np.random.default_rng(10).uniform(-np.pi, np.pi, size=(300, 2))
+    np.testing.assert_array_equal(back.labels(Q), seed_cov.labels(Q))
+    with pytest.raises(MapMismatch):
+        SampleCovering.from_arrays(arrays, problem_certifier("narrow_2r"))
+    with pytest.raises(ConfigError):
+        SampleCovering.start(seed_cert, sequence="grid")
