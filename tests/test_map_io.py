@@ -238,3 +238,45 @@ def test_default_map_path(setup, tmp_path, monkeypatch):
     monkeypatch.delenv("CSPACE_OMPL_CACHE")
     assert str(default_map_path(problem, "grid", {})).startswith(
         os.path.join(os.path.expanduser("~"), ".cache", "cspace_ompl"))
+
+
+def same_arrays(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), k
+
+
+@pytest.mark.parametrize("method, kwargs", [("tree", {"r_min": 0.05, "budget": 2500}),
+                                            ("samples", {"samples": 1500, "seed": 3})])
+def test_other_map_kinds_round_trip_and_resume(setup, tmp_path, monkeypatch, method, kwargs):
+    """build_map dispatches to the tree / covering; their files load back and resume bit-identically."""
+    robot, scene, grid, prov = setup
+    ref = build_map(robot, scene, method=method, backend="planar", progress=False, **kwargs)
+    cls = type(ref)
+    path = save_map(ref, tmp_path / "m.npz", ref.provenance)
+    back = load_map(path, robot=robot, scene=scene)
+    assert type(back) is cls and back.kind == method
+    same_arrays(ref.to_arrays(), back.to_arrays())
+    cells = load_cells(export_cells(back, tmp_path / "cells.npz"))
+    assert cells["label"].shape[0] == cells["lower"].shape[0] > 0
+
+    ckpt = tmp_path / "ckpt.npz"
+    real_step = cls.build_step
+    calls = {"n": 0}
+
+    def interrupted(self, max_queries):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real_step(self, max_queries)
+
+    monkeypatch.setattr(cls, "build_step", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        build_map(robot, scene, method=method, backend="planar", progress=False, checkpoint=ckpt,
+                  chunk=97, **kwargs)
+    monkeypatch.setattr(cls, "build_step", real_step)
+    assert load_map(ckpt, robot=robot, scene=scene).provenance["complete"] is False
+    done = build_map(robot, scene, method=method, backend="planar", progress=False,
+                     checkpoint=ckpt, resume=True, chunk=301, **kwargs)
+    same_arrays(ref.to_arrays(), done.to_arrays())

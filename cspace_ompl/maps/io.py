@@ -282,7 +282,7 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
     arrays = read_arrays(path)
     prov = read_provenance(arrays, path)
     check_provenance(prov, robot, scene)
-    kind = str(arrays.pop("kind"))
+    kind = str(arrays["kind"])  # kept: the map classes check it too
     cls = map_class(kind)
     arrays.pop("provenance")
     arrays.pop("format_version")
