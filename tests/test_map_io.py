@@ -72,8 +72,9 @@ def test_load_through_a_problem(setup, tmp_path):
     path = save_map(grid, tmp_path / "m.npz", prov)
     problem = SimpleNamespace(name="p", robot=robot, scene=scene, backend="coal")
     back = load_map(path, problem)
-    assert back.certifier.distance.name == "coal"  # refinement backend chosen by the problem
+    assert back.certifier.distance.name == "planar"  # the stored backend by default
     assert np.array_equal(back.labels_flat, grid.labels_flat)
+    assert load_map(path, problem, backend="coal").certifier.distance.name == "coal"
     with pytest.raises(MapFileError):
         load_map(path)
 

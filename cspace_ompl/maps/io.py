@@ -256,10 +256,10 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
 
     Args:
         path: The .npz map file.
-        problem: A problem (its ``robot``, ``scene`` and ``backend`` are used), or None.
+        problem: A problem (its ``robot`` and ``scene`` are used), or None.
         robot, scene: The robot and scene when no problem is given (they override the problem's).
-        backend: Distance backend for further (lazy) refinement; default: the one the map was
-            built with.
+        backend: Distance backend of the rebuilt certifier (further or lazy refinement);
+            default: the one stored in the map's provenance (the one it was built with).
 
     Returns:
         The map; its ``provenance`` attribute holds the stored provenance dict.
@@ -275,8 +275,6 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
     if problem is not None:
         robot = robot if robot is not None else problem.robot
         scene = scene if scene is not None else problem.scene
-        if backend is None:
-            backend = getattr(problem, "backend", None)
     if robot is None or scene is None:
         raise MapFileError("load_map needs the problem (or the robot and the scene) the map is for")
     arrays = read_arrays(path)
