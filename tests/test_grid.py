@@ -393,3 +393,46 @@ def test_arrays_round_trip(grid64, r2):
     assert back.volume_fractions() == grid64.volume_fractions()
     Q = np.random.default_rng(0).uniform(-4, 4, size=(100, 2))
     assert np.array_equal(back.labels(Q), grid64.labels(Q))
+
+
+def test_vectorised_walk_equals_scalar_walk(grid64):
+    """The numpy walk (long segments) visits exactly the scalar walk's cells, corners included."""
+    grid = grid64
+    rng = np.random.default_rng(13)
+    for scale in (0.05, 0.5, 3.0):
+        for _ in range(60):
+            qa = rng.uniform(-3.3, 3.3, 2)
+            qb = qa + rng.normal(scale=scale, size=2)
+            t0, dt = grid._segment_units(qa, qb)
+            main, extra = grid._walk_arrays(t0, dt)
+            walked = list(grid._walk(t0, dt))
+            assert main.tolist() == [f for f, m in walked if m]
+            assert extra.tolist() == [f for f, m in walked if not m]
+    # Exact diagonals through cell corners, forwards and backwards, and across the seam.
+    for a, b in (((3, 3), (40, 40)), ((40, 40), (3, 3)), ((60, 10), (70, 20)), ((5, 60), (-7, 72))):
+        qa, qb = grid.lower + np.array(a) * grid.h, grid.lower + np.array(b) * grid.h
+        t0, dt = grid._segment_units(qa, qb)
+        main, extra = grid._walk_arrays(t0, dt)
+        walked = list(grid._walk(t0, dt))
+        assert main.tolist() == [f for f, m in walked if m]
+        assert sorted(extra.tolist()) == sorted(f for f, m in walked if not m)
+        assert extra.size > 0
+
+
+def test_walks_agree_in_three_dimensions():
+    robot = load_robot(f"{ROBOTS}/planar_3r.yaml")
+    scene = Scene((planar_box("wall", 0.9, 1.3, -0.4, 0.5),), planar=True)
+    grid = UniformGrid.build(certifier(fast_backend(robot, scene)), 20)
+    rng = np.random.default_rng(17)
+    for _ in range(80):
+        qa = rng.uniform(-3.1, 3.1, 3)
+        qb = np.clip(qa + rng.normal(scale=1.5, size=3), -math.pi, math.pi)
+        t0, dt = grid._segment_units(qa, qb)
+        main, extra = grid._walk_arrays(t0, dt)
+        walked = list(grid._walk(t0, dt))
+        assert main.tolist() == [f for f, m in walked if m]
+        lab = grid.labels(dense(grid, qa, qb, 2001))
+        if grid.segment_in_inner(qa, qb):
+            assert np.all(lab == FREE)
+        if np.any(lab == OCC):
+            assert not grid.segment_in_outer(qa, qb)

@@ -72,6 +72,9 @@ MAX_CELLS = 1 << 28
 #: treated as one crossing of an edge or corner.
 TIE = 1e-10
 
+#: Segments crossing more faces than this (sum of |dq_j| / h_j) are walked with numpy.
+LONG_SEGMENT = 48
+
 _U, _F, _O = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCUPIED)
 _TWO_PI = 2.0 * math.pi
 
@@ -373,12 +376,26 @@ class UniformGrid(CertifiedMap):
 
     # ------------------------------------------------------------------ segments
     def _segment_units(self, qa, qb) -> tuple[list[float], list[float]]:
-        """Start (cell units) and displacement (cell units) of the segment qa -> qb."""
-        qa = np.asarray(qa, dtype=np.float64).reshape(self.n)
-        qb = np.asarray(qb, dtype=np.float64).reshape(self.n)
-        d = self.robot.difference(qa, qb)
-        p0 = self.robot.wrap(qa)
-        return ((p0 - self.lower) / self.h).tolist(), (d / self.h).tolist()
+        """Start and displacement of the segment qa -> qb in cell units, in plain Python.
+
+        The same formulas as ``robot.wrap`` / ``robot.difference`` (continuous joints: start
+        wrapped into [-pi, pi), displacement the short way round, in [-pi, pi)).
+        """
+        qa = qa.tolist() if isinstance(qa, np.ndarray) else list(qa)
+        qb = qb.tolist() if isinstance(qb, np.ndarray) else list(qb)
+        if len(qa) != self.n or len(qb) != self.n:
+            raise ValueError(f"segment ends must have {self.n} coordinates")
+        t0, dt = [], []
+        pi = math.pi
+        for x, y, (wrap, a, h, _N, _s) in zip(qa, qb, self._dims):
+            x, y = float(x), float(y)
+            d = y - x
+            if wrap:
+                d = (d + pi) % _TWO_PI - pi
+                x = (x + pi) % _TWO_PI - pi
+            t0.append((x - a) / h)
+            dt.append(d / h)
+        return t0, dt
 
     def _walk(self, t0: list[float], dt: list[float]) -> Iterator[tuple[int, bool]]:
         """Flat indices of the cells met by the segment t0 + s dt, s in [0, 1] (cell units).
@@ -441,6 +458,91 @@ class UniformGrid(CertifiedMap):
                 s[j] = (nxt - t0[j]) / dt[j]
             yield flat_of(cur), True
 
+    def _walk_arrays(self, t0: list[float], dt: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        """The cells of :meth:`_walk` at once, for long segments: ``(main, extra)`` flat indices.
+
+        Same traversal in numpy: every face crossing ``s = (b - t0_j) / dt_j`` of every joint
+        (the same expression as the scalar walk, so the same numbers), sorted; crossings within
+        TIE of the first crossing of a group form one edge/corner crossing; the cell after each
+        group is the start cell plus the accumulated steps. ``main`` lists the cells in order,
+        ``extra`` the edge/corner cells of the groups with several crossings.
+        """
+        n = self.n
+        k0 = np.empty(n, dtype=np.int64)
+        step = np.zeros(n, dtype=np.int64)
+        s_list, j_list = [], []
+        for j in range(n):
+            x, v = t0[j], dt[j]
+            k = math.floor(x)
+            if v < 0 and k == x:
+                k -= 1
+            k0[j] = k
+            if v == 0:
+                continue
+            m = int(math.floor(abs(v))) + 2
+            if v > 0:
+                step[j] = 1
+                b = k + 1 + np.arange(m, dtype=np.float64)
+            else:
+                step[j] = -1
+                b = k - np.arange(m, dtype=np.float64)
+            sj = (b - x) / v
+            sj = sj[sj < 1.0]
+            s_list.append(sj)
+            j_list.append(np.full(sj.shape[0], j, dtype=np.int64))
+        if s_list:
+            s = np.concatenate(s_list)
+            dims = np.concatenate(j_list)
+        else:
+            s = np.zeros(0)
+            dims = np.zeros(0, dtype=np.int64)
+        order = np.lexsort((dims, s))
+        s, dims = s[order], dims[order]
+        E = s.shape[0]
+        # Anchored groups: an event joins the group of the first event within TIE before it.
+        group_start = np.zeros(E, dtype=bool)
+        extra_groups = []
+        if E:
+            i = 0
+            starts = []
+            # Groups are almost always single events; find the rare multi-event ones quickly.
+            close = np.flatnonzero(np.diff(s) <= TIE) if E > 1 else np.zeros(0, dtype=np.int64)
+            if close.size == 0:
+                group_start[:] = True
+            else:
+                while i < E:
+                    starts.append(i)
+                    jj = i + 1
+                    while jj < E and s[jj] <= s[i] + TIE:
+                        jj += 1
+                    if jj - i > 1:
+                        extra_groups.append((i, jj))
+                    i = jj
+                group_start[starts] = True
+        steps = np.zeros((E, n), dtype=np.int64)
+        steps[np.arange(E), dims] = step[dims]
+        cum = np.cumsum(steps, axis=0)
+        last_of_group = np.flatnonzero(np.append(group_start[1:], True)) if E else np.zeros(0, dtype=np.int64)
+        cells = np.vstack([k0[None, :], k0[None, :] + cum[last_of_group]])
+        main = self._flat_of_array(cells)
+        extra: list[int] = []
+        for a, b in extra_groups:
+            before = k0 + (cum[a - 1] if a > 0 else 0)
+            J = dims[a:b].tolist()
+            for size in range(1, len(J)):
+                for sub in itertools.combinations(J, size):
+                    c = before.copy()
+                    for j in sub:
+                        c[j] += step[j]
+                    extra.append(int(self._flat_of_array(c[None, :])[0]))
+        return main, np.array(extra, dtype=np.int64)
+
+    def _flat_of_array(self, cells: np.ndarray) -> np.ndarray:
+        """Flat indices of integer cell coordinates (m, n): wrapped or clamped as in the walk."""
+        N = self.resolution
+        c = np.where(self.wraps, np.mod(cells, N), np.clip(cells, 0, N - 1))
+        return c @ self.strides
+
     def _clip(self, t0: list[float], dt: list[float]) -> tuple[float, float] | None:
         """Parameter range [s0, s1] of the segment inside the box on non-wrapping joints."""
         s0, s1 = 0.0, 1.0
@@ -475,6 +577,9 @@ class UniformGrid(CertifiedMap):
         if not (self._inside(t0) and self._inside(t1)):
             return False  # the box is convex on non-wrapping joints: part of it is outside
         lab = self.labels_flat
+        if sum(abs(v) for v in dt) > LONG_SEGMENT:
+            main, extra = self._walk_arrays(t0, dt)
+            return bool(np.all(lab[main] == _F) and np.all(lab[extra] == _F))
         for flat, _main in self._walk(t0, dt):
             if lab[flat] != _F:
                 return False
@@ -492,14 +597,25 @@ class UniformGrid(CertifiedMap):
             t0 = [x + s0 * v for x, v in zip(t0, dt)]
             dt = [(s1 - s0) * v for v in dt]
         lab = self.labels_flat
+        if sum(abs(v) for v in dt) > LONG_SEGMENT:
+            main, _extra = self._walk_arrays(t0, dt)
+            return not bool(np.any(lab[main] == _O))
         for flat, main in self._walk(t0, dt):
             if main and lab[flat] == _O:
                 return False
         return True
 
-    def segment_cells(self, qa, qb) -> np.ndarray:
-        """Flat indices of the cells the segment passes through, in order (main cells only)."""
+    def segment_cells(self, qa, qb, vectorised: bool | None = None) -> np.ndarray:
+        """Flat indices of the cells the segment passes through, in order (main cells only).
+
+        ``vectorised`` picks the numpy walk (True) or the scalar one (False); default: numpy for
+        segments crossing more than LONG_SEGMENT faces, as the segment tests do.
+        """
         t0, dt = self._segment_units(qa, qb)
+        if vectorised is None:
+            vectorised = sum(abs(v) for v in dt) > LONG_SEGMENT
+        if vectorised:
+            return self._walk_arrays(t0, dt)[0]
         return np.array([f for f, main in self._walk(t0, dt) if main], dtype=np.int64)
 
     # ------------------------------------------------------------------ cells and storage
