@@ -172,6 +172,14 @@ class UniformGrid(CertifiedMap):
                               f"{MAX_CELLS} a grid may hold; use the adaptive tree for this robot")
         if batch < 1:
             raise ConfigError("<argument>", "batch", "must be a positive integer")
+        # The certified overlap (INFLATION / 2 cells beyond each face) must dwarf the rounding of
+        # coordinates near the box: keep it 1000 ulps wide at least.
+        h = (robot.upper - robot.lower) / res
+        ulp = np.spacing(np.maximum(np.abs(robot.lower), np.abs(robot.upper)))
+        if np.any(INFLATION / 2 * h < 1e3 * ulp):
+            raise ConfigError("<argument>", "resolution",
+                              "cells this small are below the floating-point precision the grid's "
+                              "soundness argument needs; use fewer cells per joint")
         labels = np.zeros(total, dtype=np.uint8)
         margins = np.full(total, -np.inf)
         return cls(certifier, robot, res, robot.lower, robot.upper, certifier.bound.kind, labels,
