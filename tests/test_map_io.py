@@ -75,8 +75,22 @@ def test_load_through_a_problem(setup, tmp_path):
     assert back.certifier.distance.name == "planar"  # the stored backend by default
     assert np.array_equal(back.labels_flat, grid.labels_flat)
     assert load_map(path, problem, backend="coal").certifier.distance.name == "coal"
-    with pytest.raises(MapFileError):
+    with pytest.raises(MapFileError, match="records no problem"):
         load_map(path)
+
+
+def test_load_through_the_recorded_problem_file(tmp_path):
+    """Without robot and scene, the problem file named in the provenance is loaded and checked."""
+    from cspace_ompl.problem import load_problem
+
+    problem = load_problem("configs/problems/seed_2r.yaml")
+    grid = build_map(problem.robot, problem.scene, method="grid", resolution=16, progress=False)
+    prov = dict(grid.provenance, problem=str(problem.source))
+    back = load_map(save_map(grid, tmp_path / "m.npz", prov))
+    assert np.array_equal(back.labels_flat, grid.labels_flat)
+    bad = dict(prov, problem=str(tmp_path / "missing.yaml"))
+    with pytest.raises(MapFileError, match="cannot load the problem"):
+        load_map(save_map(grid, tmp_path / "bad.npz", bad))
 
 
 def test_map_for_another_scene_robot_or_joints_is_refused(setup, tmp_path):

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import MapFileError, MapMismatch
+from ..errors import CSpaceError, MapFileError, MapMismatch
 from .cells import CertifiedMap
 
 logger = logging.getLogger(__name__)
@@ -258,6 +258,8 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         path: The .npz map file.
         problem: A problem (its ``robot`` and ``scene`` are used), or None.
         robot, scene: The robot and scene when no problem is given (they override the problem's).
+            With neither, the problem file recorded in the provenance (key ``problem``, as the
+            CLI stores it) is loaded, and the hash checks still apply.
         backend: Distance backend of the rebuilt certifier (further or lazy refinement);
             default: the one stored in the map's provenance (the one it was built with).
 
@@ -269,23 +271,29 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         MapMismatch: the map was built for another robot, joint selection or scene.
     """
     from ..bounds import DisplacementBound
-    from ..distance import ExactDistance
+    from ..distance import BACKENDS, ExactDistance
     from .cells import Certifier
 
     if problem is not None:
         robot = robot if robot is not None else problem.robot
         scene = scene if scene is not None else problem.scene
-    if robot is None or scene is None:
-        raise MapFileError("load_map needs the problem (or the robot and the scene) the map is for")
     arrays = read_arrays(path)
     prov = read_provenance(arrays, path)
+    if robot is None or scene is None:
+        recorded = _recorded_problem(prov, path)
+        robot = robot if robot is not None else recorded.robot
+        scene = scene if scene is not None else recorded.scene
     check_provenance(prov, robot, scene)
     kind = str(arrays["kind"])  # kept: the map classes check it too
     cls = map_class(kind)
     arrays.pop("provenance")
     arrays.pop("format_version")
     bound_kind = str(arrays["bound_kind"]) if "bound_kind" in arrays else prov.get("bound", "link")
-    distance = ExactDistance(robot, scene, backend or prov.get("backend"))
+    backend = backend or prov.get("backend")
+    if backend not in BACKENDS:
+        logger.warning("%s: stored backend %r unknown; using the robot's default", path, backend)
+        backend = None
+    distance = ExactDistance(robot, scene, backend)
     certifier = Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound_kind))
     try:
         m = cls.from_arrays(arrays, certifier)
@@ -295,6 +303,21 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         raise MapFileError(f"{path}: inconsistent {kind} map ({type(exc).__name__}: {exc})") from exc
     m.provenance = prov
     return m
+
+
+def _recorded_problem(prov: dict, path):
+    """The problem named in a map's provenance (``problem``: a problem file path)."""
+    source = prov.get("problem")
+    if not source:
+        raise MapFileError(f"{path}: the map records no problem file; pass the problem (or the robot "
+                           "and the scene) it was built for")
+    from ..problem import load_problem
+
+    try:
+        return load_problem(source)
+    except CSpaceError as exc:
+        raise MapFileError(f"{path}: cannot load the problem {source!r} the map was built for "
+                           f"({exc}); pass the problem explicitly") from exc
 
 
 # ============================================================================ cell files
