@@ -81,6 +81,9 @@ SEQUENCES = ("halton", "sobol", "uniform")
 REBUILD_MIN = 256
 REBUILD_FRACTION = 0.1
 
+#: Balls remembered as recent answers (checked before the index).
+_RECENT = 2
+
 #: Relative shrink of inscribed boxes (closed box inside the open ball).
 _INSCRIBED_SHRINK = 1e-9
 
@@ -214,6 +217,7 @@ class SampleCovering(CertifiedMap):
         self.sequence, self.seed, self.skip_covered, self.round_size = sequence, seed, skip_covered, round_size
         self.refining = bool(lazy)
         self.segment_query_limit = 256
+        self._recent: list[tuple[list[float], float, int]] = []
         self._wraps = np.array(robot.wraps, dtype=bool)
         self._any_wrap = bool(self._wraps.any())
         self._tol = float(certifier.tol)
@@ -232,6 +236,13 @@ class SampleCovering(CertifiedMap):
             safe = np.where(w > 0, w, 1.0)
             self._rho = (coeff / safe[None, :]).max(axis=1) if coeff.size else np.zeros(0)
             self._cap = 2.0 * float(w @ ext) + 1e-12
+        self._w_l = self.weights.tolist()
+        self._wrap_l = self._wraps.tolist()
+        self._pos = np.flatnonzero(self._rho > 0.0)
+        self._inv_rho = 1.0 / self._rho[self._pos]
+        self._de_idx = np.flatnonzero(self._depth_exact)
+        self._de_rho = self._rho[self._de_idx]
+        self._de_inv = np.where(self._de_rho > 0.0, 1.0 / np.where(self._de_rho > 0.0, self._de_rho, 1.0), 0.0)
         s = self.weights
         self._scale = s
         span = (self.upper - self.lower) * s
@@ -295,11 +306,8 @@ class SampleCovering(CertifiedMap):
     def _rebuild(self) -> None:
         N = self._N
         lab, r = self._lab[:N], self._r[:N]
-        X = self._scaled(self._C[:N])
-        self._index = {}
-        for L in (_FREE, _OCCUPIED):
-            ids = np.flatnonzero((lab == L) & (r > 0))
-            self._index[L] = _Index(ids, X[ids], r[ids], self._p, self._boxsize)
+        ids = np.flatnonzero((lab != _UNKNOWN) & (r > 0))
+        self._index = _Index(ids, self._scaled(self._C[ids]), r[ids], self._p, self._boxsize)
         self._n_indexed = N
 
     def _maybe_rebuild(self) -> None:
@@ -308,55 +316,65 @@ class SampleCovering(CertifiedMap):
             self._rebuild()
 
     def _lift_query(self, x: np.ndarray) -> np.ndarray:
-        xs = self._scaled(x)
+        xs = (x - self._origin) * self._scale
         return np.concatenate([xs, np.zeros(xs.shape[:-1] + (1,))], axis=-1)
 
-    def _containing(self, x: np.ndarray, L: int) -> np.ndarray:
-        """Ids of all balls of label L whose open ball contains x (n,), exact test."""
+    def _containing(self, x: np.ndarray, L: int | None = None, extra: float = 0.0) -> np.ndarray:
+        """Ids of the balls (of label L, or any label) whose open ball contains x (n,), exact.
+
+        With ``extra`` > 0: the balls with dist(x, c) < r + extra (candidates near x).
+        """
         out = []
-        idx = self._index[L]
+        idx = self._index
         if idx.tree is not None:
-            cand = idx.tree.query_ball_point(self._lift_query(x), idx.Rq, p=self._p)
+            rq = idx.Rq + extra * (1.0 + 1e-9)
+            cand = idx.tree.query_ball_point(self._lift_query(x), rq, p=self._p)
             if cand:
                 ids = idx.ids[np.asarray(cand, dtype=np.int64)]
+                if L is not None:
+                    ids = ids[self._lab[ids] == L]
                 d = self._dist(self._C[ids], x)
-                out.append(ids[d < self._r[ids]])
+                out.append(ids[d < self._r[ids] + extra])
         s = self._n_indexed
         if self._N > s:
             tail = np.arange(s, self._N)
-            tail = tail[self._lab[s:self._N] == L]
+            keep = self._lab[s:self._N] != _UNKNOWN if L is None else self._lab[s:self._N] == L
+            tail = tail[keep]
             if tail.size:
                 d = self._dist(self._C[tail], x)
-                out.append(tail[d < self._r[tail]])
+                out.append(tail[d < self._r[tail] + extra])
         if not out:
             return np.zeros(0, dtype=np.int64)
         return np.concatenate(out)
 
-    def _find_one(self, x: np.ndarray, L: int) -> int:
-        """Id of a ball of label L containing x (the one of largest slack in the index), or -1."""
-        idx = self._index[L]
+    def _find_one(self, x: np.ndarray) -> int:
+        """Id of a certified ball containing x, or -1.
+
+        Free and occupied open balls are disjoint (both are sound), so the ball of largest slack
+        in the lifted index, when it holds x, decides the label alone.
+        """
+        idx = self._index
         if idx.tree is not None:
             dk, row = idx.tree.query(self._lift_query(x), k=1, p=self._p, distance_upper_bound=idx.Rq)
             if row < idx.ids.size:
                 i = int(idx.ids[row])
                 if float(self._dist(self._C[i], x)) < self._r[i]:
                     return i
-                hits = self._containing(x, L)  # rounding at a boundary: ask for all candidates
+                hits = self._containing(x)  # rounding at a boundary: ask for all candidates
                 return int(hits[0]) if hits.size else -1
         s = self._n_indexed
         if self._N > s:
-            lab = self._lab[s:self._N]
             d = self._dist(self._C[s:self._N], x)
-            hit = np.flatnonzero((lab == L) & (d < self._r[s:self._N]))
+            hit = np.flatnonzero(d < self._r[s:self._N])  # UNKNOWN samples have radius 0
             if hit.size:
                 return s + int(hit[0])
         return -1
 
-    def _find_batch(self, X: np.ndarray, L: int) -> np.ndarray:
-        """(m,) bool: row inside some ball of label L (exact)."""
+    def _find_batch(self, X: np.ndarray) -> np.ndarray:
+        """(m,) int64: id of a certified ball holding each row, or -1 (exact)."""
         m = X.shape[0]
-        found = np.zeros(m, dtype=bool)
-        idx = self._index[L]
+        found = np.full(m, -1, dtype=np.int64)
+        idx = self._index
         if idx.tree is not None and m:
             dk, rows = idx.tree.query(self._lift_query(X), k=1, p=self._p, distance_upper_bound=idx.Rq)
             near = np.flatnonzero(rows < idx.ids.size)
@@ -364,20 +382,24 @@ class SampleCovering(CertifiedMap):
                 ids = idx.ids[rows[near]]
                 d = self._dist(self._C[ids], X[near])
                 ok = d < self._r[ids]
-                found[near[ok]] = True
+                found[near[ok]] = ids[ok]
                 for k in near[~ok].tolist():
-                    found[k] = self._containing(X[k], L).size > 0
+                    hits = self._containing(X[k])
+                    if hits.size:
+                        found[k] = hits[0]
         s = self._n_indexed
         tail = np.arange(s, self._N)
-        tail = tail[self._lab[s:self._N] == L] if tail.size else tail
+        tail = tail[self._r[s:self._N] > 0] if tail.size else tail
         if tail.size:
             C, r = self._C[tail], self._r[tail]
-            rest = np.flatnonzero(~found)
+            rest = np.flatnonzero(found < 0)
             chunk = max(1, int(4_000_000 // (tail.size * self.n)))
             for a in range(0, rest.size, chunk):
                 rr = rest[a:a + chunk]
                 d = self._dist(C[None, :, :], X[rr][:, None, :])
-                found[rr] |= np.any(d < r[None, :], axis=1)
+                inside = d < r[None, :]
+                hit = inside.any(axis=1)
+                found[rr[hit]] = tail[np.argmax(inside[hit], axis=1)]
         return found
 
     # ------------------------------------------------------------------ certificates
@@ -387,31 +409,35 @@ class SampleCovering(CertifiedMap):
         Proof: module docstring (FREE ball, OCCUPIED ball).
         """
         m, P = D.shape
-        tol, rho, cap = self._tol, self._rho, self._cap
+        tol, cap = self._tol, self._cap
         if P == 0:
             return np.full(m, cap), np.full(m, _FREE, dtype=np.uint8), np.full(m, np.inf)
         Dm = D - tol
         margin = Dm.min(axis=1)
         free = margin > 0.0
-        pos = rho > 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if pos.any():
-                r_free = np.min(Dm[:, pos] / rho[pos][None, :], axis=1)
-            else:
-                r_free = np.full(m, np.inf)
-            PDm = np.where(self._depth_exact[None, :], -D - tol, -np.inf)
-            r_occ_pairs = np.where(pos[None, :], PDm / np.where(pos, rho, 1.0)[None, :],
-                                   np.where(PDm > 0.0, np.inf, -np.inf))
-            r_occ = r_occ_pairs.max(axis=1)
-        occ = ~free & (r_occ > 0.0)
         radius = np.zeros(m)
-        radius[free] = np.minimum(r_free[free], cap)
-        radius[occ] = np.minimum(r_occ[occ], cap)
         label = np.zeros(m, dtype=np.uint8)
-        label[free] = _FREE
-        label[occ] = _OCCUPIED
-        out_margin = margin.copy()
-        out_margin[occ] = np.max(PDm[occ], axis=1)
+        if free.any():
+            if self._pos.size:
+                r_free = (Dm[np.ix_(free, self._pos)] * self._inv_rho[None, :]).min(axis=1)
+            else:
+                r_free = np.full(int(free.sum()), np.inf)
+            radius[free] = np.minimum(r_free, cap)
+            label[free] = _FREE
+        out_margin = margin
+        if self._de_idx.size and not free.all():
+            rows = np.flatnonzero(~free)
+            PDm = -D[np.ix_(rows, self._de_idx)] - tol
+            with np.errstate(invalid="ignore"):
+                per_pair = np.where(self._de_rho[None, :] > 0.0, PDm * self._de_inv[None, :],
+                                    np.where(PDm > 0.0, np.inf, -np.inf))
+            r_occ = per_pair.max(axis=1)
+            occ = r_occ > 0.0
+            orow = rows[occ]
+            radius[orow] = np.minimum(r_occ[occ], cap)
+            label[orow] = _OCCUPIED
+            out_margin = margin.copy()
+            out_margin[orow] = PDm[occ].max(axis=1)
         return radius, label, out_margin
 
     def _add(self, X: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -458,8 +484,7 @@ class SampleCovering(CertifiedMap):
                 ids = np.arange(a, b)
                 if self.skip_covered and self._N:
                     X = self._samples[a:b]
-                    covered = self._find_batch(X, _FREE) | self._find_batch(X, _OCCUPIED)
-                    ids = ids[~covered]
+                    ids = ids[self._find_batch(X) < 0]
                 self._round_todo = ids
                 self._next_sample = b
                 continue
@@ -490,16 +515,46 @@ class SampleCovering(CertifiedMap):
         if self._any_wrap:
             w = self._wraps
             x[w] = (x[w] + math.pi) % TWO_PI - math.pi
-        if np.any(x < self.lower) or np.any(x > self.upper):
+        if (x < self.lower).any() or (x > self.upper).any():
             return None
         return x
 
+    def _near_recent(self, x: np.ndarray) -> int:
+        """Label from one of the last balls that answered (plain Python: cheaper than the index
+        for the consecutive, nearby states a planner asks about), or -1."""
+        if not self._recent:
+            return -1
+        xl = x.tolist()
+        n, w, wraps, l1 = self.n, self._w_l, self._wrap_l, self._p == 1
+        for c, r, lab in self._recent:
+            acc = 0.0
+            for j in range(n):
+                dj = abs(xl[j] - c[j])
+                if wraps[j] and dj > math.pi:
+                    dj = TWO_PI - dj
+                acc += w[j] * dj if l1 else dj * dj
+            if (acc if l1 else w[0] * math.sqrt(acc)) < r:
+                return lab
+        return -1
+
+    def _remember(self, i: int) -> None:
+        if self._r[i] <= 0.0:
+            return
+        entry = (self._C[i].tolist(), float(self._r[i]), int(self._lab[i]))
+        if entry in self._recent:
+            return
+        self._recent.insert(0, entry)
+        del self._recent[_RECENT:]
+
     def _lookup(self, x: np.ndarray) -> int:
-        if self._find_one(x, _FREE) >= 0:
-            return _FREE
-        if self._find_one(x, _OCCUPIED) >= 0:
-            return _OCCUPIED
-        return _UNKNOWN
+        lab = self._near_recent(x)
+        if lab >= 0:
+            return lab
+        i = self._find_one(x)
+        if i < 0:
+            return _UNKNOWN
+        self._remember(i)
+        return int(self._lab[i])
 
     def label(self, q: np.ndarray) -> Label:
         """Label of one configuration (adds a sample there when ``refining`` and uncovered)."""
@@ -522,7 +577,7 @@ class SampleCovering(CertifiedMap):
         if lab != _UNKNOWN:
             return Label(lab)
         D = self.certifier.distance.pair_distances_batch(x[None, :])
-        self._add(x[None, :], D)
+        self._remember(int(self._add(x[None, :], D)[0]))
         return Label(self._point_label(D[0]))
 
     def labels(self, Q: np.ndarray) -> np.ndarray:
@@ -533,12 +588,9 @@ class SampleCovering(CertifiedMap):
         out = np.zeros(Q.shape[0], dtype=np.uint8)
         X = self.robot.wrap(Q) if self._any_wrap else Q
         inside = np.flatnonzero(np.all((X >= self.lower) & (X <= self.upper), axis=1))
-        Xi = X[inside]
-        free = self._find_batch(Xi, _FREE)
-        out[inside[free]] = _FREE
-        rest = np.flatnonzero(~free)
-        occ = self._find_batch(Xi[rest], _OCCUPIED)
-        out[inside[rest[occ]]] = _OCCUPIED
+        ids = self._find_batch(X[inside])
+        hit = ids >= 0
+        out[inside[hit]] = self._lab[ids[hit]]
         return out
 
     def clearances(self, Q: np.ndarray) -> np.ndarray:
@@ -670,23 +722,14 @@ class SampleCovering(CertifiedMap):
         """True unless the segment enters an OCCUPIED ball (exact: the minimum over the segment
         of the metric distance to each nearby ball's centre copies is a convex piecewise-linear
         (L1) or quadratic (L2) minimisation, solved at its kinks / vertex)."""
-        idx = self._index[_OCCUPIED]
-        s = self._n_indexed
-        tail = np.arange(s, self._N)
-        tail = tail[self._lab[s:self._N] == _OCCUPIED] if tail.size else tail
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
             if lo_t > hi_t:
                 continue
             mid = a + 0.5 * (lo_t + hi_t) * d
             half = 0.5 * (hi_t - lo_t) * float(self._f(np.zeros(self.n), d, [1.0])[0])
-            cands = [tail]
-            if idx.tree is not None:
-                hit = idx.tree.query_ball_point(self._lift_query(mid), idx.Rq + half * (1 + 1e-9),
-                                                p=self._p)
-                if hit:
-                    cands.append(idx.ids[np.asarray(hit, dtype=np.int64)])
-            ids = np.concatenate(cands)
+            # A ball meeting the piece has dist(mid, c) < r + half (triangle inequality).
+            ids = self._containing(mid, _OCCUPIED, extra=half * (1.0 + 1e-9) + 1e-12)
             xa, xb = a + lo_t * d, a + hi_t * d
             xlo, xhi = np.minimum(xa, xb), np.maximum(xa, xb)
             for i in ids.tolist():
