@@ -20,6 +20,7 @@ import numpy as np
 
 from ..bounds import FREE, OCCUPIED, UNKNOWN, DisplacementBound, certified_margin, classify_cells
 from ..distance import ExactDistance
+from ..distance.witness import WITNESS_TOLERANCE, WitnessDepth
 
 
 class Label(enum.IntEnum):
@@ -66,17 +67,35 @@ class CellBatch:
 class Certifier:
     """Certified labels for box cells from exact distances at their centres.
 
+    FREE and OCCUPIED follow :func:`~cspace_ompl.bounds.classify_cells` (OCCUPIED there only from
+    trusted, closed-form penetration depths). For pairs whose depth is not trusted (coal, fcl,
+    meshes) a cell that is still UNKNOWN and whose centre has the pair in collision gets a second
+    chance from witness depths (:mod:`cspace_ompl.distance.witness`): OCCUPIED when some pair has
+    w - tol > B_pair, with w the closed-form witness depth at the centre and
+    tol = max(backend tolerance, WITNESS_TOLERANCE) (proof: witness module docstring, items 1-3;
+    the backend distance only selects which pairs to try, so its errors cannot make a label wrong).
+
     Args:
         distance: The exact distance object (robot + scene + backend).
         bound: The displacement bound (kind ``global`` / ``joint`` / ``link``).
+        witnesses: Try witness depths for pairs without trusted depths (default True).
     """
 
-    def __init__(self, distance: ExactDistance, bound: DisplacementBound) -> None:
+    def __init__(self, distance: ExactDistance, bound: DisplacementBound,
+                 witnesses: bool = True) -> None:
         self.distance = distance
         self.bound = bound
         self.robot = distance.robot
         self.depth_exact = distance.backend.depth_exact
         self.tol = distance.tolerance
+        self.witness: WitnessDepth | None = None
+        self._witness_pairs = np.zeros(len(distance.pairs), dtype=bool)
+        if witnesses and not self.depth_exact.all():
+            ev = WitnessDepth(distance.robot, distance.scene, distance.pairs)
+            self._witness_pairs = ev.supported & ~self.depth_exact
+            if self._witness_pairs.any():
+                self.witness = ev
+        self.witness_tol = max(self.tol, WITNESS_TOLERANCE)
 
     @property
     def queries(self) -> int:
@@ -89,9 +108,28 @@ class Certifier:
         D = self.distance.pair_distances_batch(centres)
         B = self.bound.pair_bounds(halves)
         labels = classify_cells(D, B, self.tol, self.depth_exact)
+        if self.witness is not None:
+            self._witness_occupied(centres, D, B, labels)
         margin = certified_margin(D, B, self.tol)
         dmin = D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
         return CellBatch(labels, margin, dmin)
+
+    def _witness_occupied(self, centres: np.ndarray, D: np.ndarray, B: np.ndarray,
+                          labels: np.ndarray) -> None:
+        """Upgrade UNKNOWN cells to OCCUPIED in place where a witness depth proves it.
+
+        Only pairs in collision at the centre (D <= tol) can have a positive witness, and only
+        those with cap - tol > B can certify (witness module, item 3): the rest cost nothing.
+        """
+        tol = self.witness_tol
+        cand = ((labels == UNKNOWN)[:, None] & self._witness_pairs[None, :] & (D <= self.tol)
+                & (self.witness.cap[None, :] - tol > B))
+        rows = np.flatnonzero(cand.any(axis=1))
+        if rows.size == 0:
+            return
+        W = self.witness.depths_batch(centres[rows], cand[rows])
+        occ = np.any(cand[rows] & (W - tol > B[rows]), axis=1)
+        labels[rows[occ]] = OCCUPIED
 
 
 class CertifiedMap(ABC):
