@@ -6,14 +6,32 @@ collision pairs are exactly :func:`~cspace_ompl.distance.base.build_pairs`, in t
 ``enable_signed_distance``: for convex primitives a negative result is minus the penetration depth.
 For triangle meshes a negative result is not a depth (a mesh is a surface), which
 ``Pair.depth_exact`` records.
+
+Cylinders: coal 3.0.3's EPA over-states penetration depths involving a cylinder (checked against
+closed forms and the support-function bound of :mod:`.fcl_`): a sphere of radius 0.1 m centred at
+(0.1, 0.05, 0.12) in a cylinder of radius 0.2 m and length 0.4 m is 0.18 m deep, coal says
+0.188; over random poses the excess reaches 0.48 m for capsule-cylinder pairs, and coal sometimes
+returns -DBL_MAX. An over-stated depth could certify a cell OCCUPIED that contains free
+configurations, so pairs with a cylinder (or a cone, same support structure, not measured) get
+``depth_exact`` False here: their negative values mean "in collision" only. Separation distances
+of cylinder pairs agree with closed forms to ~1e-9 m and are kept.
+
+Speed (see ``scripts/bench_distance.py``): reading ``min_distance`` through the Boost.Python
+vector ``geom_data.distanceResults`` costs ~0.35 us per pair, more than the distance computation
+of a Panda capsule pair. The backend keeps a Python list of the result objects (references into
+that vector, which never reallocates: its size is fixed by the pair list) and reads them with
+``np.fromiter(map(getter, results))``. Pairs whose distance cannot change (a robot geometry that
+no planning joint moves, against an obstacle) are computed once and deactivated.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..robot import Robot
-from ..scene import Scene
+from ..scene import CYLINDER, Scene
 from .base import DistanceBackend
 from .shapes import coal_shape, obstacle_placement
 
@@ -22,6 +40,9 @@ import pinocchio as pin  # noqa: E402
 #: GJK / EPA stopping tolerance handed to coal.
 GJK_TOLERANCE = 1e-9
 
+#: coal shapes whose penetration depth coal's EPA gets wrong (module docstring).
+_EPA_UNRELIABLE = ("Cylinder", "Cone")
+
 
 class CoalBackend(DistanceBackend):
     """Signed pair distances through Pinocchio + coal.
@@ -29,6 +50,9 @@ class CoalBackend(DistanceBackend):
     ``tolerance`` (1e-6 m) bounds the difference between coal's answer and the exact distance; it
     was measured against the exact planar backend (tests/test_distance.py) to stay below 1e-8 for
     primitives and is kept two orders of magnitude wider as the certification margin.
+
+    Attributes:
+        constant_pairs: Indices of the pairs computed once (no planning joint moves them).
     """
 
     name = "coal"
@@ -38,13 +62,22 @@ class CoalBackend(DistanceBackend):
         super().__init__(robot, scene)
         gm = pin.GeometryModel(robot.geom_model)
         gm.removeAllCollisionPairs()
-        n_robot = len(robot.geom_model.geometryObjects)
+        geoms = robot.geom_model.geometryObjects
+        n_robot = len(geoms)
         for o in scene.obstacles:
             gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, obstacle_placement(o),
                                                     coal_shape(o)))
         for p in self.pairs:
             b = p.b if p.self_pair else n_robot + p.b
             gm.addCollisionPair(pin.CollisionPair(p.a, b))
+        # Depth flags: coal's EPA is not trusted with cylinders and cones.
+        unreliable = [type(g.geometry).__name__ in _EPA_UNRELIABLE for g in geoms]
+        pairs = []
+        for p in self.pairs:
+            bad = unreliable[p.a] or (unreliable[p.b] if p.self_pair
+                                      else scene.obstacles[p.b].kind == CYLINDER)
+            pairs.append(dataclasses.replace(p, depth_exact=False) if bad and p.depth_exact else p)
+        self.pairs = tuple(pairs)
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
         for req in self.geom_data.distanceRequests:
@@ -52,14 +85,66 @@ class CoalBackend(DistanceBackend):
             req.epa_tolerance = GJK_TOLERANCE
             req.enable_signed_distance = True
         self.data = robot.model.createData()
-        self._results = self.geom_data.distanceResults
+        # Python references to the results (see the module docstring), and their getter.
+        self._results = list(self.geom_data.distanceResults)
+        self._get = type(self._results[0]).min_distance.fget if self._results else None
+        # Pairs no planning joint moves: computed once at the fixed configuration.
+        moved = [bool(robot.planning_ancestors(g.parentJoint)) for g in geoms]
+        self.constant_pairs = np.array(
+            [k for k, p in enumerate(self.pairs) if not p.self_pair and not moved[p.a]],
+            dtype=np.int64)
+        self._constant = np.empty(0)
+        self._varying = np.arange(len(self.pairs))
+        if self.constant_pairs.size:
+            pin.computeDistances(robot.model, self.data, gm, self.geom_data, robot.q_fixed)
+            self._constant = np.array([self._results[k].min_distance for k in self.constant_pairs])
+            for k in self.constant_pairs:
+                self.geom_data.deactivateCollisionPair(int(k))
+            self._varying = np.setdiff1d(self._varying, self.constant_pairs)
+            self._results_varying = [self._results[k] for k in self._varying]
 
     def _pair_distances(self, Q: np.ndarray) -> np.ndarray:
         model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         qs = self.robot.to_pin_batch(Q)
-        out = np.empty((Q.shape[0], len(self.pairs)))
-        results = self._results
-        for k in range(Q.shape[0]):
-            pin.computeDistances(model, data, gm, gd, qs[k])
-            out[k] = [r.min_distance for r in results]
+        m, P = Q.shape[0], len(self.pairs)
+        compute, get, fromiter = pin.computeDistances, self._get, np.fromiter
+        if not self.constant_pairs.size:
+            results = self._results
+            out = np.empty((m, P))
+            for k in range(m):
+                compute(model, data, gm, gd, qs[k])
+                out[k] = fromiter(map(get, results), np.float64, P)
+            return out
+        results = self._results_varying
+        nv = len(results)
+        varying = np.empty((m, nv))
+        for k in range(m):
+            compute(model, data, gm, gd, qs[k])
+            varying[k] = fromiter(map(get, results), np.float64, nv)
+        out = np.empty((m, P))
+        out[:, self._varying] = varying
+        out[:, self.constant_pairs] = self._constant
         return out
+
+    def min_distance_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Signed distance [m] (minimum over pairs), (m,), reading one result per configuration.
+
+        ``pin.computeDistances`` returns the index of the pair with the smallest distance, so only
+        that result is read (the per-pair reads are what :meth:`pair_distances_batch` pays for).
+        Equal to ``pair_distances_batch(Q).min(axis=1)``.
+        """
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        self.queries += Q.shape[0]
+        if not self.pairs:
+            return np.full(Q.shape[0], np.inf)
+        model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
+        qs = self.robot.to_pin_batch(Q)
+        out = np.empty(Q.shape[0])
+        results, compute = self._results, pin.computeDistances
+        floor = float(self._constant.min()) if self._constant.size else np.inf
+        if self._varying.size == 0:
+            out[:] = floor
+            return out
+        for k in range(Q.shape[0]):
+            out[k] = results[compute(model, data, gm, gd, qs[k])].min_distance
+        return np.minimum(out, floor)
