@@ -48,6 +48,14 @@ class Obstacle:
     quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     mesh_file: str | None = None
 
+    def __post_init__(self) -> None:
+        # Store a unit quaternion: a non-unit one would make the collision libraries shear the body.
+        n = math.sqrt(sum(float(c) * float(c) for c in self.quat))
+        if not math.isfinite(n) or n < 1e-12:
+            raise ValueError(f"obstacle {self.name!r}: quaternion {self.quat} cannot be normalised")
+        if abs(n - 1.0) > 1e-15:
+            object.__setattr__(self, "quat", tuple(float(c) / n for c in self.quat))
+
     @property
     def convex(self) -> bool:
         """True when the obstacle is a convex solid (a backend can give its penetration depth)."""
