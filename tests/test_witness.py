@@ -268,11 +268,12 @@ def test_single_and_batched_api_agree(panda):
     assert np.all(witness_depths(robot, scene, q, free_k) == 0.0)
 
 
-def test_non_unit_quaternion_has_no_witness():
+def test_non_unit_quaternion_is_normalised_so_the_witness_stays_sound():
     robot = load_robot(f"{ROBOTS}/planar_2r.yaml")
     scene = Scene((Obstacle("b", "box", (0.4, 0.2, 1.0), (0.6, 0.0, 0.0), (0.0, 0.0, 0.2588, 0.9659)),))
+    assert abs(np.linalg.norm(scene.obstacles[0].quat) - 1.0) < 1e-15
     wd = WitnessDepth(robot, scene)
-    assert not wd.supported.any()
+    assert wd.supported.all()
 
 
 def test_mesh_pairs_have_no_witness(tmp_path):
