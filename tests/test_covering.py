@@ -285,3 +285,13 @@ def test_arrays_plain_and_checked(seed_cov, seed_cert):
         SampleCovering.from_arrays(arrays, problem_certifier("narrow_2r"))
     with pytest.raises(ConfigError):
         SampleCovering.start(seed_cert, sequence="grid")
+
+
+def test_panda_build_uses_witness_depths():
+    """coal depths are not trusted; a batched build certifies OCCUPIED balls from witnesses."""
+    cert = panda_table_certifier()
+    cov = SampleCovering.start(cert, samples=96, seed=4, skip_covered=False).build()
+    _, R, L, _ = cov.balls()
+    assert np.any((L == Label.OCCUPIED) & (R > 0))
+    nf, no = assert_balls_sound(cov, cert, np.random.default_rng(12), max_balls=25)
+    assert nf > 0 and no > 0

@@ -309,3 +309,19 @@ def test_lazy_panda_table():
     assert tree.queries == spent
     nf, _ = assert_leaves_sound(tree, cert, rng, max_leaves=60)
     assert nf > 0
+
+
+def test_segment_along_joint_limits():
+    """Revolute limits of the 3-link arm: a segment on the box boundary is walked, not refused."""
+    cert = problem_certifier("three_link")
+    tree = CellTree.start(cert, r_min=0.05, budget=3000).build()
+    robot = cert.robot
+    prob = load_problem(PROBLEMS / "three_link.yaml")
+    qa = prob.start.copy()
+    qa[0] = robot.upper[0]
+    qb = qa.copy()
+    qb[1] += 0.05
+    lab_a, lab_b = tree.label(qa), tree.label(qb)
+    if lab_a == Label.FREE and lab_b == Label.FREE:
+        assert tree.segment_in_inner(qa, qb) == bool(np.all(tree.labels(dense(robot, qa, qb)) == Label.FREE))
+    assert not tree.segment_in_inner(qa, qa + np.array([0.1, 0.0, 0.0]))  # leaves the box

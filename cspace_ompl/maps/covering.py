@@ -28,10 +28,15 @@ would be the intersection over pairs of {coeff[p] @ |dq| < D_p - tol}, a polytop
 keeps a ball because its membership test, nearest-neighbour index and segment walk stay simple.
 For the global bound r_free = min_p (D_p - tol) in the metric L |dq|_2.
 
-OCCUPIED ball. A sample in collision whose convex pair p (``Pair.depth_exact``) has penetration
-depth PD_p = -D_p certifies {q' : dist(q', c) < (PD_p - tol) / rho_p} OCCUPIED: there
-coeff[p] @ |dq| < PD_p - tol, and bounds.py item 3 (OCCUPIED) shows every such configuration
-collides. The covering takes the best pair. Mesh pairs never certify occupancy.
+OCCUPIED ball. A sample in collision with a certified depth PD_p for pair p certifies
+{q' : dist(q', c) < (PD_p - tol_p) / rho_p} OCCUPIED: there coeff[p] @ |dq| < PD_p - tol_p, and
+bounds.py item 3 (OCCUPIED) shows every such configuration collides. PD_p is the backend's depth
+-D_p where the backend's depths are trusted (closed form, ``backend.depth_exact``; tol_p = tol),
+and otherwise the closed-form witness depth w at the sample (the certifier's
+:class:`~cspace_ompl.distance.witness.WitnessDepth`, for pairs in collision there;
+tol_p = ``certifier.witness_tol``), which satisfies the same implication, w - tol_p > B_pair =>
+collision (witness module, items 2-3). The covering takes the best pair. Meshes never certify
+occupancy.
 
 Radii are capped at twice the box diameter in the metric (a ball that large already holds the
 whole box), which keeps the index finite; capping only shrinks a region, so it is sound.
@@ -69,7 +74,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import ConfigError, MapFileError, MapMismatch
 from .cells import CertifiedMap, Certifier, Label, VolumeFractions
-from .tree import _need, check_identity, clip_to_box, map_identity, segment_pieces
+from .tree import _CLIP_SLACK, _need, check_identity, clip_to_box, map_identity, segment_pieces
 
 log = logging.getLogger(__name__)
 
@@ -151,7 +156,10 @@ class SampleCovering(CertifiedMap):
     ``weights (n,)`` [m/rad] (the metric's w; for the global bound the metric is L |dq|_2 and
     ``weights`` is L per joint), ``metric`` (``"l1"`` or ``"l2"``), ``refining`` (bool, settable:
     True makes :meth:`labels` / :meth:`label` / segment walks add samples where nothing is
-    certified), ``segment_query_limit`` (new samples one lazy segment walk may add).
+    certified), ``segment_query_limit`` (new samples one lazy segment walk may add),
+    ``lazy_witnesses`` (default False: samples added one at a time get OCCUPIED balls only from
+    trusted depths; a single-configuration witness evaluation was measured at ~2 ms on the Panda,
+    20x a distance query, while batched builds pay ~0.12 ms per colliding sample and use them).
     """
 
     kind = "samples"
@@ -217,6 +225,7 @@ class SampleCovering(CertifiedMap):
         self.sequence, self.seed, self.skip_covered, self.round_size = sequence, seed, skip_covered, round_size
         self.refining = bool(lazy)
         self.segment_query_limit = 256
+        self.lazy_witnesses = False
         self._recent: list[tuple[list[float], float, int]] = []
         self._wraps = np.array(robot.wraps, dtype=bool)
         self._any_wrap = bool(self._wraps.any())
@@ -241,8 +250,14 @@ class SampleCovering(CertifiedMap):
         self._pos = np.flatnonzero(self._rho > 0.0)
         self._inv_rho = 1.0 / self._rho[self._pos]
         self._de_idx = np.flatnonzero(self._depth_exact)
-        self._de_rho = self._rho[self._de_idx]
-        self._de_inv = np.where(self._de_rho > 0.0, 1.0 / np.where(self._de_rho > 0.0, self._de_rho, 1.0), 0.0)
+        witness = getattr(certifier, "witness", None)
+        self._wit_pairs = None
+        if witness is not None:
+            wp = np.asarray(witness.supported, dtype=bool) & ~self._depth_exact
+            wp &= np.asarray(witness.cap) > getattr(certifier, "witness_tol", self._tol)
+            if wp.any():
+                self._wit_pairs = wp
+        self._wit_tol = float(getattr(certifier, "witness_tol", self._tol))
         s = self.weights
         self._scale = s
         span = (self.upper - self.lower) * s
@@ -403,8 +418,10 @@ class SampleCovering(CertifiedMap):
         return found
 
     # ------------------------------------------------------------------ certificates
-    def _balls(self, D: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(radius, label, margin) of the regions certified by pair distances D (m, P).
+    def _balls(self, X: np.ndarray, D: np.ndarray, witnesses: bool = True
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(radius, label, margin) of the regions certified at samples X (m, n) with pair
+        distances D (m, P) (X is only read for witness depths).
 
         Proof: module docstring (FREE ball, OCCUPIED ball).
         """
@@ -425,24 +442,37 @@ class SampleCovering(CertifiedMap):
             radius[free] = np.minimum(r_free, cap)
             label[free] = _FREE
         out_margin = margin
-        if self._de_idx.size and not free.all():
-            rows = np.flatnonzero(~free)
-            PDm = -D[np.ix_(rows, self._de_idx)] - tol
-            with np.errstate(invalid="ignore"):
-                per_pair = np.where(self._de_rho[None, :] > 0.0, PDm * self._de_inv[None, :],
-                                    np.where(PDm > 0.0, np.inf, -np.inf))
-            r_occ = per_pair.max(axis=1)
-            occ = r_occ > 0.0
-            orow = rows[occ]
-            radius[orow] = np.minimum(r_occ[occ], cap)
-            label[orow] = _OCCUPIED
-            out_margin = margin.copy()
-            out_margin[orow] = PDm[occ].max(axis=1)
+        if free.all():
+            return radius, label, out_margin
+        rows = np.flatnonzero(~free)
+        # Certified depth per pair (m', P): trusted depths -D, and witness depths (for pairs in
+        # collision whose depth the backend does not trust), each minus its own tolerance.
+        depth = np.full((rows.size, P), -np.inf)
+        if self._de_idx.size:
+            depth[:, self._de_idx] = -D[np.ix_(rows, self._de_idx)] - tol
+        if witnesses and self._wit_pairs is not None:
+            cand = self._wit_pairs[None, :] & (D[rows] <= tol)
+            wrows = np.flatnonzero(cand.any(axis=1))
+            if wrows.size:
+                W = self.certifier.witness.depths_batch(X[rows[wrows]], cand[wrows])
+                wd = np.where(cand[wrows], W - self._wit_tol, -np.inf)
+                depth[wrows] = np.maximum(depth[wrows], wd)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per_pair = np.where(self._rho[None, :] > 0.0,
+                                depth / np.where(self._rho > 0.0, self._rho, 1.0)[None, :],
+                                np.where(depth > 0.0, np.inf, -np.inf))
+        r_occ = per_pair.max(axis=1)
+        occ = r_occ > 0.0
+        orow = rows[occ]
+        radius[orow] = np.minimum(r_occ[occ], cap)
+        label[orow] = _OCCUPIED
+        out_margin = margin.copy()
+        out_margin[orow] = depth[occ].max(axis=1)
         return radius, label, out_margin
 
-    def _add(self, X: np.ndarray, D: np.ndarray) -> np.ndarray:
+    def _add(self, X: np.ndarray, D: np.ndarray, witnesses: bool = True) -> np.ndarray:
         """Append samples X (m, n) with pair distances D; returns their ids."""
-        r, lab, margin = self._balls(D)
+        r, lab, margin = self._balls(X, D, witnesses)
         k = X.shape[0]
         self._grow(k)
         s = self._N
@@ -498,8 +528,15 @@ class SampleCovering(CertifiedMap):
         return self._next_sample >= total and self._round_todo.size == 0
 
     def build_progress(self) -> tuple[int, int]:
-        """(candidates processed, candidates in total); skipped candidates count as processed."""
-        return self._next_sample - int(self._round_todo.size), int(self._samples.shape[0])
+        """(candidates processed, candidates in total), skipped candidates counting as processed;
+        with a budget: (queries spent, budget)."""
+        total = int(self._samples.shape[0])
+        done = self._next_sample - int(self._round_todo.size)
+        if self.budget is None:
+            return done, total
+        if done >= total:  # candidates ran out before the budget
+            return self._N, self._N
+        return self._N, self.budget
 
     def build(self, step: int = 4096) -> "SampleCovering":
         """Run :meth:`build_step` until complete (convenience); returns self."""
@@ -577,7 +614,7 @@ class SampleCovering(CertifiedMap):
         if lab != _UNKNOWN:
             return Label(lab)
         D = self.certifier.distance.pair_distances_batch(x[None, :])
-        self._remember(int(self._add(x[None, :], D)[0]))
+        self._remember(int(self._add(x[None, :], D, self.lazy_witnesses)[0]))
         return Label(self._point_label(D[0]))
 
     def labels(self, Q: np.ndarray) -> np.ndarray:
@@ -689,19 +726,17 @@ class SampleCovering(CertifiedMap):
         added = 0
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
-            if lo_t > t0 or hi_t < t1:
+            if lo_t > t0 + _CLIP_SLACK or hi_t < t1 - _CLIP_SLACK:
                 return False
             t = t0
             while True:
-                x = a + t * d
-                if self._any_wrap:
-                    x = np.minimum(np.maximum(x, self.lower), self.upper)
+                x = np.minimum(np.maximum(a + t * d, self.lower), self.upper)
                 ids = self._containing(x, _FREE)
                 if ids.size == 0 and self.refining and added < self.segment_query_limit:
                     xq = self.robot.wrap(x) if self._any_wrap else x
                     D = self.certifier.distance.pair_distances_batch(xq[None, :])
                     added += 1
-                    new = self._add(xq[None, :], D)
+                    new = self._add(xq[None, :], D, self.lazy_witnesses)
                     if self._lab[new[0]] != _FREE:
                         return False
                     ids = new

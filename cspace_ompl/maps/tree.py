@@ -79,6 +79,11 @@ _BATCH_SLACK = 1e-9
 
 SPLITS = ("binary", "full")
 
+#: Segment parameters within this of a piece's ends count as the ends when clipping a segment to
+#: the box: a segment between two in-box configurations is inside the (convex) box, and only
+#: rounding of (limit - a) / d can put its computed clip a few ulps inside.
+_CLIP_SLACK = 1e-12
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -651,8 +656,12 @@ class CellTree(CertifiedMap):
                 if inner:
                     return False
                 continue
-            if inner and (lo_t > t0 or hi_t < t1):
+            if inner and (lo_t > t0 + _CLIP_SLACK or hi_t < t1 - _CLIP_SLACK):
                 return False
+            if lo_t <= t0 + _CLIP_SLACK:
+                lo_t = t0
+            if hi_t >= t1 - _CLIP_SLACK:
+                hi_t = t1
             al, dl = a.tolist(), d.tolist()
             n = self.n
             t = lo_t
