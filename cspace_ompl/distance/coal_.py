@@ -13,15 +13,22 @@ closed forms and the support-function bound of :mod:`.fcl_`): a sphere of radius
 0.188; over random poses the excess reaches 0.48 m for capsule-cylinder pairs, and coal sometimes
 returns -DBL_MAX. An over-stated depth could certify a cell OCCUPIED that contains free
 configurations, so pairs with a cylinder (or a cone, same support structure, not measured) get
-``depth_exact`` False here: their negative values mean "in collision" only. Separation distances
-of cylinder pairs agree with closed forms to ~1e-9 m and are kept.
+``depth_exact`` False here: their negative values mean "in collision" only (the project also
+never certifies OCCUPIED from coal depths: ``DistanceBackend.trusts_depth``). Their values also
+depend on the previous queries (GJK/EPA warm starts): the same configuration evaluated after
+different ones gave depths 0.1 m apart. Separation distances of cylinder pairs agree with closed
+forms to ~1e-9 m and are kept; other pairs vary by ~1e-9 m with the query history.
 
-Speed (see ``scripts/bench_distance.py``): reading ``min_distance`` through the Boost.Python
-vector ``geom_data.distanceResults`` costs ~0.35 us per pair, more than the distance computation
-of a Panda capsule pair. The backend keeps a Python list of the result objects (references into
-that vector, which never reallocates: its size is fixed by the pair list) and reads them with
-``np.fromiter(map(getter, results))``. Pairs whose distance cannot change (a robot geometry that
-no planning joint moves, against an obstacle) are computed once and deactivated.
+Speed (``scripts/bench_distance.py``, Panda, 197 pairs): reading ``min_distance`` by iterating the
+Boost.Python vector ``geom_data.distanceResults`` costs ~0.5 us per pair, several times the
+distance computation itself (``pin.computeDistances`` ~30 us for all pairs). The backend keeps a
+Python list of the result objects (references into that vector, which never reallocates: its
+size is fixed by the pair list) and reads them with ``np.fromiter(map(getter, results))``,
+~75 ns per pair, which is the floor with these bindings: ``pair_distances_batch`` costs ~1.5x the
+bare ``pin.computeDistances`` loop (was ~3.3x). Pairs whose distance cannot change (a robot
+geometry no planning joint moves, against an obstacle) are computed once and deactivated.
+:meth:`CoalBackend.min_distance_batch` reads only the pair ``pin.computeDistances`` reports as the
+closest: ~1.0x.
 """
 
 from __future__ import annotations

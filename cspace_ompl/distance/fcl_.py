@@ -56,18 +56,27 @@ With ``v`` fcl's value and ``T = tolerance`` the value returned for a pair is
 * fcl says separated (``v > 0``) and ``lo >= v - T``, ``lo > 0``: ``v``. Then
   ``v - T <= lo <= sd``: over by at most ``T``, proved.
 * fcl says separated, ``0 < lo < v - T``: ``lo`` (GJK over-estimated; lo is a proved lower bound,
-  and after the search within 1.2e-7 m of the exact distance in every case measured).
+  and after the search within 1e-10 m of the exact distance in every case measured: the 3-link arm
+  against tall cylinders and boxes, the Panda against coal).
 * fcl says separated, ``lo <= 0``: ``min(v, T)``: "not in collision" by fcl's word, and
   ``value - T <= 0`` certifies nothing free (this is also what a mesh nested inside another
   mesh's hull gets: fcl sees two surfaces apart, (1) cannot prove the solids apart).
 * fcl says collision, ``depth_exact`` pair: ``min(max(v_signed, lo), 0)`` where ``v_signed`` is the
-  EPA signed distance; raising it to ``lo`` only removes depth that (1) says cannot exist.
+  EPA signed distance; raising it to ``lo`` only removes depth that (1) says cannot exist (and
+  ``lo`` itself if it is positive: (1) proves the pair apart, fcl's contact verdict was wrong).
 * fcl says collision, other pair: ``min(v, 0)`` (-1.0 for a mesh), "in collision".
 
-So the FREE side (``sd >= value - T``) is proved for every separated pair, whatever GJK did; the
-OCCUPIED side (``sd <= value + T`` for ``depth_exact`` pairs) rests on the EPA measurement above
-(over-statement <= 3e-9 m against ``T`` = 1e-6 m). ``FclBackend.clamped`` counts the pair
+So the FREE side (``sd >= value - T``) is proved for every separated pair, whatever GJK did. The
+OCCUPIED side (``sd <= value + T``) would rest on the EPA measurement above (over-statement
+<= 3e-9 m against ``T`` = 1e-6 m); by the project's rule (``DistanceBackend.trusts_depth``, False
+here as for coal) no iterative depth certifies OCCUPIED anyway, and ``Pair.depth_exact`` only says
+that the negative number is fcl's depth estimate. ``FclBackend.clamped`` counts the pair
 evaluations where fcl's separation was not confirmed.
+
+Cost (``scripts/bench_distance.py``, Panda ``panda_collision``, 197 pairs): python-fcl's own
+queries take ~0.8 ms per configuration from Python; the checks add ~0.6 ms per configuration in
+batches of hundreds, several ms for a single configuration (the pattern search is vectorised over
+rows, not fast per row). This backend is the cross-check, not the fast path.
 
 Note on python-fcl's ``DistanceRequest``: its ``gjk_solver_type`` argument is passed to the C++
 constructor's third parameter, which in fcl 0.7 is ``rel_err``, not the solver type. It is left at
@@ -216,10 +225,10 @@ def obstacle_fcl_shape(o: Obstacle) -> FclShape:
 
 
 #: Pattern-search iterations of :meth:`FclBackend._refine` (each halves or doubles the step).
-_REFINE_ITERATIONS = 80
+_REFINE_ITERATIONS = 50
 #: First and smallest pattern-search step [rad].
 _REFINE_FIRST_STEP = 1e-2
-_REFINE_MIN_STEP = 1e-9
+_REFINE_MIN_STEP = 1e-5
 #: (configuration, pair) rows processed at once by the vectorised bound.
 _CHUNK = 4096
 
@@ -232,7 +241,8 @@ class FclBackend(DistanceBackend):
 
     ``tolerance`` (1e-6 m): a separation is over-estimated by at most that, by construction (bound
     (1)); penetration depths of primitive pairs were measured never over-stated by more than
-    3e-9 m. Separations fcl's GJK over-estimated are replaced by the proved bound (conservative).
+    3e-9 m (not used to certify: ``trusts_depth`` is False). Separations fcl's GJK over-estimated
+    are replaced by the proved bound (conservative).
     """
 
     name = "fcl"
@@ -323,11 +333,11 @@ class FclBackend(DistanceBackend):
     # ------------------------------------------------------------------ bound (1)
     def _support(self, R: np.ndarray, t: np.ndarray, g: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Support values (k, C, 2) of bodies g (k,) placed at (R, t) in directions +d and -d."""
-        m = np.einsum("kij,kci->kcj", R, d)  # R^T d: the directions in each body's frame
-        tn = np.einsum("ki,kci->kc", t, d)
-        sym = (np.einsum("kj,kcj->kc", self._half[g], np.abs(m))
-               + self._ball[g][:, None] * np.sqrt(np.einsum("kcj,kcj->kc", m, m))
-               + self._disk[g][:, None] * np.hypot(m[..., 0], m[..., 1]))
+        m = d @ R  # rows R^T d: the directions in each body's frame, (k, C, 3)
+        tn = (d @ t[:, :, None])[..., 0]
+        sym = ((np.abs(m) @ self._half[g][:, :, None])[..., 0]
+               + self._ball[g][:, None] * np.sqrt(np.einsum("...j,...j->...", m, m))
+               + self._disk[g][:, None] * np.sqrt(m[..., 0] ** 2 + m[..., 1] ** 2))
         h = np.empty(sym.shape + (2,))
         h[..., 0] = tn + sym
         h[..., 1] = sym - tn
@@ -341,8 +351,10 @@ class FclBackend(DistanceBackend):
 
     def _bounds(self, rows: _Rows, d: np.ndarray) -> np.ndarray:
         """Bound (1) in unit directions d (k, C, 3), best of both signs, (k, C); -inf for zero d."""
-        hA = self._support(rows.Ra, rows.ta, rows.ga, d)
-        hB = self._support(rows.Rb, rows.tb, rows.gb, d)
+        k = len(rows.ga)
+        h = self._support(np.concatenate([rows.Ra, rows.Rb]), np.concatenate([rows.ta, rows.tb]),
+                          np.concatenate([rows.ga, rows.gb]), np.concatenate([d, d]))
+        hA, hB = h[:k], h[k:]
         lo = np.maximum(-(hA[..., 0] + hB[..., 1]), -(hA[..., 1] + hB[..., 0]))
         lo[~np.any(d != 0.0, axis=2)] = -np.inf
         return lo
@@ -405,28 +417,26 @@ class FclBackend(DistanceBackend):
             step[act[~up]] *= 0.5
         return lo
 
-    def _lower_bounds(self, rows: _Rows, dirs: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Bound (1) of the signed distance of every row, (k,), in stages.
+    def _lower_bounds(self, rows: _Rows, dirs: np.ndarray,
+                      target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bound (1) of the signed distance of every row, (k,), first two stages.
 
         fcl's direction first; rows whose bound stays below ``target`` then try every candidate
-        (:meth:`_candidates`), and rows still below it the pattern search (:meth:`_refine`).
-        -inf where no direction exists.
+        (:meth:`_candidates`). Returns the bounds (-inf where no direction exists), the rows still
+        below ``target`` and their best directions, for :meth:`_refine`.
         """
         n = _unit(dirs)
         lo = self._bounds(rows, n[:, None, :])[:, 0]
         short = np.flatnonzero(lo < target)
-        if short.size:
-            sub = rows.take(short)
-            cand = self._candidates(sub, n[short])
-            lo_c = self._bounds(sub, cand)
-            best = lo_c.argmax(axis=1)
-            lo[short] = np.maximum(lo[short], lo_c[np.arange(len(short)), best])
-            still = np.flatnonzero(np.isfinite(lo[short]) & (lo[short] < target[short]))
-            if still.size:
-                idx = short[still]
-                lo[idx] = self._refine(sub.take(still), cand[still, best[still]], lo[idx],
-                                       target[idx])
-        return lo
+        if not short.size:
+            return lo, short, np.zeros((0, 3))
+        sub = rows.take(short)
+        cand = self._candidates(sub, n[short])
+        lo_c = self._bounds(sub, cand)
+        best = lo_c.argmax(axis=1)
+        lo[short] = np.maximum(lo[short], lo_c[np.arange(len(short)), best])
+        still = np.flatnonzero(np.isfinite(lo[short]) & (lo[short] < target[short]))
+        return lo, short[still], cand[still, best[still]]
 
     # ------------------------------------------------------------------ evaluation
     def _pair_distances(self, Q: np.ndarray) -> np.ndarray:
@@ -447,21 +457,37 @@ class FclBackend(DistanceBackend):
         pen = ~sep & np.tile(self._exact_mask, m)
         todo = np.flatnonzero(sep | pen)
         lo = np.full(vals.shape, -np.inf)
-        for c in range(0, todo.size, _CHUNK):
-            idx = todo[c:c + _CHUNK]
+        target = np.where(sep, vals - T, -np.inf)
+
+        def rows_of(idx: np.ndarray) -> _Rows:
             cfg, pair = np.divmod(idx, P)
             ga, gb = self._body_a[pair], self._body_b[pair]
-            rows = _Rows(R_all[cfg, ga], t_all[cfg, ga], ga, R_all[cfg, gb], t_all[cfg, gb], gb)
-            target = np.where(sep[idx], vals[idx] - T, -np.inf)
-            lo[idx] = self._lower_bounds(rows, dirs[idx], target)
+            return _Rows(R_all[cfg, ga], t_all[cfg, ga], ga, R_all[cfg, gb], t_all[cfg, gb], gb)
+
+        short, n_short = [], []
+        for c in range(0, todo.size, _CHUNK):
+            idx = todo[c:c + _CHUNK]
+            lo[idx], still, n_best = self._lower_bounds(rows_of(idx), dirs[idx], target[idx])
+            short.append(idx[still])
+            n_short.append(n_best)
+        short = np.concatenate(short) if short else np.zeros(0, dtype=np.int64)
+        for c in range(0, short.size, _CHUNK):  # the pattern search, all rows at once
+            idx = short[c:c + _CHUNK]
+            n0 = np.concatenate(n_short)[c:c + _CHUNK]
+            lo[idx] = self._refine(rows_of(idx), n0, lo[idx], target[idx])
         confirmed = sep & (lo > 0.0) & (lo >= vals - T)  # fcl's value, over by <= T
         out[confirmed] = vals[confirmed]
         lowered = sep & (lo > 0.0) & ~confirmed  # fcl over-estimated: the proven bound
         out[lowered] = lo[lowered]
         unproven = sep & (lo <= 0.0)
         out[unproven] = np.minimum(vals[unproven], T)
-        out[pen] = np.minimum(np.maximum(vals[pen], lo[pen]), 0.0)
-        self.clamped += int(np.count_nonzero(lowered | unproven))
+        # In collision by fcl: its depth, never deeper than (1) allows; if (1) proves the pair
+        # apart after all, the proved separation.
+        out[pen] = np.where(lo[pen] > 0.0, lo[pen], np.minimum(np.maximum(vals[pen], lo[pen]), 0.0))
+        changed = int(np.count_nonzero(lowered | unproven))
+        if changed:
+            log.debug("fcl: %d of %d separations not confirmed by bound (1)", changed, int(sep.sum()))
+        self.clamped += changed
         return out.reshape(m, P)
 
     def raw_pair_distances(self, q: np.ndarray) -> np.ndarray:
@@ -495,17 +521,15 @@ class _Rows:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (broadcasting), without np.cross's overhead."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+    return a[..., _ROLL1] * b[..., _ROLL2] - a[..., _ROLL2] * b[..., _ROLL1]
+
+
+_ROLL1, _ROLL2 = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
     """v normalised over the last axis; (near-)zero vectors become exactly zero."""
-    norm = np.sqrt(np.einsum("...i,...i->...", v, v))
+    norm = np.sqrt(np.einsum("...j,...j->...", v, v))
     good = norm > 1e-9
-    out = np.zeros_like(v)
-    out[good] = v[good] / norm[good][:, None]
-    return out
+    scale = np.divide(1.0, norm, out=np.zeros_like(norm), where=good)
+    return v * scale[..., None]
