@@ -51,6 +51,11 @@ PLANNERS = ("RRTConnect", "RRT", "PRM", "PRMstar", "RRTstar", "InformedRRTstar",
 #: 2.0.1 bindings forward to the two-argument Python method without filling ``lastValid``.
 UNSAFE_PLANNERS = ("KPIECE1", "BKPIECE1", "LBKPIECE1")
 
+#: Planners that hang in OMPL 2.0.1 on a compound space with SO2 components (measured: AORRTC
+#: never returns from solve() on the 2R torus, whatever the time limit); refused for robots with
+#: continuous joints.
+NO_SO2_PLANNERS = ("AORRTC",)
+
 #: Default uniform-grid resolution (cells per joint) for 2-D problems.
 DEFAULT_GRID_RESOLUTION = 64
 
@@ -228,7 +233,7 @@ def default_map(problem: Any, approx: str, *, method: str | None = None,
                                 "(method 'tree') for approx 'outer'")
         from .maps.covering import SampleCovering
 
-        return SampleCovering.lazy(certifier, **kwargs)
+        return SampleCovering.lazy(certifier)  # ball radii come from the distances: no r_min
     raise ConfigError("<argument>", "method", f"unknown map method {method!r}; valid: grid, tree, "
                       "samples")
 
@@ -344,6 +349,11 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None, method: str | 
     if not time > 0:
         raise PlanningError(f"planning time must be positive, got {time}")
     robot = problem.robot
+    if planner in NO_SO2_PLANNERS and robot.wraps.any():
+        raise PlanningError(
+            f"planner {planner} hangs in OMPL 2.0.1 on state spaces with SO2 (continuous) joints "
+            f"like {robot.name}'s; use another planner: "
+            f"{', '.join(p for p in PLANNERS if p not in NO_SO2_PLANNERS)}")
     backend = backend or getattr(problem, "backend", None)
     start = robot.check_configuration(problem.start, "start")
     goal = robot.check_configuration(problem.goal, "goal")
@@ -566,5 +576,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
+__all__ = ["DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
            "VerifyResult", "default_map", "load_path", "map_hash", "plan", "save_path", "verify"]
