@@ -16,6 +16,11 @@ new distance query, distance queries per state, microseconds per state, and the 
 baseline is one exact distance query per state (what a plain checker costs). Two scenes: a small
 table with two boxes, and configs/problems/panda_table_shelf.yaml.
 
+Part D (same Panda scenes): short straight motions (``--motion-length`` rad in the Euclidean joint
+norm) from free states, proven free or not by the certified bisection check
+(:func:`cspace_ompl.segment.certify_segment`, the baseline), by the lazy covering's ball walk
+(adding balls where needed, reused across motions) and by the lazy tree's leaf walk.
+
     python scripts/bench_maps.py [--budgets 256 1024 4096 16384] [--states 1000] [--quick]
                                  [--json OUT]
 """
@@ -248,25 +253,80 @@ def print_summary(rows: list[dict]) -> None:
               f"{r['mean_us']:8.0f} us/state, UNKNOWN answers {unk:.3f}")
 
 
+# ============================================================================ part D
+def motion_rows(M: int, M_tree: int, length: float) -> list[dict]:
+    """Short motions from free states: certified segment check vs lazy covering / tree walks."""
+    from cspace_ompl.segment import certify_segment
+
+    rows = []
+    for scene_name, make in (("table", table_certifier),
+                             ("table_shelf", lambda: problem_certifier("panda_table_shelf"))):
+        cert = make()
+        robot = cert.robot
+        rng = np.random.default_rng(3)
+        pool = rng.uniform(robot.lower, robot.upper, size=(8 * M, robot.n))
+        pool = pool[cert.distance.distance_batch(pool) > 0.0][:M]
+        u = rng.normal(size=pool.shape)
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        ends = np.clip(pool + length * u, robot.lower, robot.upper)
+        cov, tree = SampleCovering.lazy(make()), CellTree.lazy(make(), r_min=0.01)
+        for name, k in (("certify_segment", M), ("lazy covering walk", M), ("lazy tree walk", M_tree)):
+            spent, us, ok = [], [], []
+            for qa, qb in zip(pool[:k], ends[:k]):
+                if name == "certify_segment":
+                    q0 = cert.distance.queries
+                    t = time.perf_counter()
+                    good = certify_segment(cert.distance, cert.bound, qa, qb).certified
+                    us.append((time.perf_counter() - t) * 1e6)
+                    spent.append(cert.distance.queries - q0)
+                else:
+                    m = cov if name.startswith("lazy covering") else tree
+                    q0 = m.queries
+                    t = time.perf_counter()
+                    good = m.segment_in_inner(qa, qb)
+                    us.append((time.perf_counter() - t) * 1e6)
+                    spent.append(m.queries - q0)
+                ok.append(good)
+            rows.append({"scene": scene_name, "method": name, "motions": k, "length_rad": length,
+                         "queries_per_motion": float(np.mean(spent)),
+                         "median_queries": float(np.median(spent)),
+                         "us_per_motion": float(np.mean(us)), "proven_free": float(np.mean(ok))})
+    return rows
+
+
+def print_motions(rows: list[dict]) -> None:
+    print(f"\nD. panda_collision motions of {rows[0]['length_rad']} rad (L2) from free states: "
+          "proving the whole segment free")
+    print(f"{'scene':<12} {'method':<20} {'motions':>7} {'q/motion':>9} {'median q':>9} "
+          f"{'ms/motion':>10} {'proven free':>12}")
+    for r in rows:
+        print(f"{r['scene']:<12} {r['method']:<20} {r['motions']:>7} {r['queries_per_motion']:>9.1f} "
+              f"{r['median_queries']:>9.0f} {r['us_per_motion'] / 1000:>10.2f} {r['proven_free']:>12.3f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budgets", type=int, nargs="+", default=[256, 1024, 4096, 16384])
     ap.add_argument("--states", type=int, default=1000, help="Panda states per workload")
     ap.add_argument("--r-min", type=float, default=0.01, help="lazy tree r_min [m]")
     ap.add_argument("--quick", action="store_true", help="small budgets and 200 states")
+    ap.add_argument("--motions", type=int, default=200, help="Panda motions (part D)")
+    ap.add_argument("--motion-length", type=float, default=0.3, help="motion length [rad, L2]")
     ap.add_argument("--skip-panda", action="store_true")
     ap.add_argument("--json", type=Path, default=None, help="write every row to this JSON file")
     args = ap.parse_args(argv)
     if args.quick:
-        args.budgets, args.states = [256, 1024], 200
+        args.budgets, args.states, args.motions = [256, 1024], 200, 40
     t0 = time.time()
     vol, true_free = volume_rows(args.budgets)
     print_volume(vol, true_free)
-    panda = []
+    panda, motions = [], []
     if not args.skip_panda:
         panda = panda_rows(args.states, args.r_min)
         print_panda(panda, args.states)
         print_summary(panda)
+        motions = motion_rows(args.motions, max(5, args.motions // 8), args.motion_length)
+        print_motions(motions)
     if args.json:
         import numpy
         import scipy
@@ -275,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
                "numpy": numpy.__version__, "scipy": scipy.__version__,
                "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
                "seconds": time.time() - t0, "true_free_2r": true_free, "volume": vol,
-               "panda": panda}
+               "panda": panda, "motions": motions}
         args.json.write_text(json.dumps(doc, indent=1))
         print(f"\nwrote {args.json}")
     return 0

@@ -136,14 +136,17 @@ class _Index:
     """Lifted cKDTree over the balls of one label (see the module docstring)."""
 
     def __init__(self, ids: np.ndarray, X: np.ndarray, r: np.ndarray, p: int,
-                 boxsize: np.ndarray) -> None:
+                 boxsize: np.ndarray | None) -> None:
         self.ids = ids
         self.R = float(r.max()) if r.size else 0.0
         lift = self.R - r if p == 1 else np.sqrt(np.maximum(self.R * self.R - r * r, 0.0))
         pts = np.hstack([X, lift[:, None]])
-        box = np.append(boxsize, 3.0 * self.R + 1.0)
-        pts = np.minimum(pts, np.nextafter(box, 0.0))
-        self.tree = cKDTree(pts, boxsize=box) if ids.size else None
+        if boxsize is None:  # no continuous joint: a plain tree is cheaper to query
+            self.tree = cKDTree(pts) if ids.size else None
+        else:
+            box = np.append(boxsize, 3.0 * self.R + 1.0)
+            pts = np.minimum(pts, np.nextafter(box, 0.0))
+            self.tree = cKDTree(pts, boxsize=box) if ids.size else None
         # Inflated query radius so rounding in the tree never hides a ball that contains q.
         self.Rq = self.R * (1.0 + 1e-9) + 1e-12
 
@@ -248,6 +251,7 @@ class SampleCovering(CertifiedMap):
         self._w_l = self.weights.tolist()
         self._wrap_l = self._wraps.tolist()
         self._pos = np.flatnonzero(self._rho > 0.0)
+        self._zero = np.flatnonzero(self._rho <= 0.0)
         self._inv_rho = 1.0 / self._rho[self._pos]
         self._de_idx = np.flatnonzero(self._depth_exact)
         witness = getattr(certifier, "witness", None)
@@ -322,7 +326,8 @@ class SampleCovering(CertifiedMap):
         N = self._N
         lab, r = self._lab[:N], self._r[:N]
         ids = np.flatnonzero((lab != _UNKNOWN) & (r > 0))
-        self._index = _Index(ids, self._scaled(self._C[ids]), r[ids], self._p, self._boxsize)
+        self._index = _Index(ids, self._scaled(self._C[ids]), r[ids], self._p,
+                             self._boxsize if self._any_wrap else None)
         self._n_indexed = N
 
     def _maybe_rebuild(self) -> None:
@@ -434,22 +439,20 @@ class SampleCovering(CertifiedMap):
         free = margin > 0.0
         radius = np.zeros(m)
         label = np.zeros(m, dtype=np.uint8)
+        pos, zero = self._pos, self._zero
         if free.any():
-            if self._pos.size:
-                r_free = (Dm[np.ix_(free, self._pos)] * self._inv_rho[None, :]).min(axis=1)
-            else:
-                r_free = np.full(int(free.sum()), np.inf)
+            Df = Dm[free] if m > 1 else Dm
+            r_free = (Df[:, pos] * self._inv_rho).min(axis=1) if pos.size else np.full(Df.shape[0], np.inf)
             radius[free] = np.minimum(r_free, cap)
             label[free] = _FREE
-        out_margin = margin
         if free.all():
-            return radius, label, out_margin
+            return radius, label, margin
         rows = np.flatnonzero(~free)
-        # Certified depth per pair (m', P): trusted depths -D, and witness depths (for pairs in
-        # collision whose depth the backend does not trust), each minus its own tolerance.
+        # Certified depth per pair (m', P), minus its tolerance: trusted depths -D - tol, and
+        # witness depths w - witness_tol for pairs in collision whose depth is not trusted.
         depth = np.full((rows.size, P), -np.inf)
         if self._de_idx.size:
-            depth[:, self._de_idx] = -D[np.ix_(rows, self._de_idx)] - tol
+            depth[:, self._de_idx] = -D[rows][:, self._de_idx] - tol
         if witnesses and self._wit_pairs is not None:
             cand = self._wit_pairs[None, :] & (D[rows] <= tol)
             wrows = np.flatnonzero(cand.any(axis=1))
@@ -457,11 +460,11 @@ class SampleCovering(CertifiedMap):
                 W = self.certifier.witness.depths_batch(X[rows[wrows]], cand[wrows])
                 wd = np.where(cand[wrows], W - self._wit_tol, -np.inf)
                 depth[wrows] = np.maximum(depth[wrows], wd)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            per_pair = np.where(self._rho[None, :] > 0.0,
-                                depth / np.where(self._rho > 0.0, self._rho, 1.0)[None, :],
-                                np.where(depth > 0.0, np.inf, -np.inf))
-        r_occ = per_pair.max(axis=1)
+        # Pair p certifies dist < depth_p / rho_p; a pair no joint moves (rho_p = 0) in
+        # collision certifies the whole box.
+        r_occ = (depth[:, pos] * self._inv_rho).max(axis=1) if pos.size else np.full(rows.size, -np.inf)
+        if zero.size:
+            r_occ = np.where((depth[:, zero] > 0.0).any(axis=1), np.inf, r_occ)
         occ = r_occ > 0.0
         orow = rows[occ]
         radius[orow] = np.minimum(r_occ[occ], cap)
@@ -841,8 +844,11 @@ class SampleCovering(CertifiedMap):
         P = self.lower + rng.random((probes, self.n)) * (self.upper - self.lower)
         if self._N == 0:
             return Dispersion(math.inf, probes, P[0])
-        X = np.minimum(self._scaled(self._C[:self._N]), np.nextafter(self._boxsize, 0.0))
-        tree = cKDTree(X, boxsize=self._boxsize)
+        if self._any_wrap:
+            X = np.minimum(self._scaled(self._C[:self._N]), np.nextafter(self._boxsize, 0.0))
+            tree = cKDTree(X, boxsize=self._boxsize)
+        else:
+            tree = cKDTree(self._scaled(self._C[:self._N]))
         d, _ = tree.query(self._scaled(P), k=1, p=self._p)
         k = int(np.argmax(d))
         return Dispersion(float(d[k]), probes, P[k])
