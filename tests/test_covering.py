@@ -295,3 +295,16 @@ def test_panda_build_uses_witness_depths():
     assert np.any((L == Label.OCCUPIED) & (R > 0))
     nf, no = assert_balls_sound(cov, cert, np.random.default_rng(12), max_balls=25)
     assert nf > 0 and no > 0
+
+
+def test_lazy_walk_grows_balls_along_a_free_segment(seed_cert):
+    """Each ball ends on the segment where the next starts: the walk queries at the exit point."""
+    cov = SampleCovering.lazy(seed_cert)
+    qa, qb = np.array([2.2, 0.3]), np.array([3.0, 0.6])
+    P = dense(seed_cert.robot, qa, qb, 2000)
+    assert seed_cert.distance.distance_batch(P).min() > 0.05
+    assert cov.segment_in_inner(qa, qb)
+    assert cov.queries >= 2
+    assert np.all(cov.labels(P) == Label.FREE)
+    cov.segment_r_min = 10.0  # no ball is that large: a lazy walk on new ground gives up
+    assert not cov.segment_in_inner(np.array([-2.0, 2.0]), np.array([-1.5, 2.5]))

@@ -160,6 +160,7 @@ class SampleCovering(CertifiedMap):
     ``weights`` is L per joint), ``metric`` (``"l1"`` or ``"l2"``), ``refining`` (bool, settable:
     True makes :meth:`labels` / :meth:`label` / segment walks add samples where nothing is
     certified), ``segment_query_limit`` (new samples one lazy segment walk may add),
+    ``segment_r_min`` [m] (a lazy walk stops at a new ball smaller than this),
     ``lazy_witnesses`` (default False: samples added one at a time get OCCUPIED balls only from
     trusted depths; a single-configuration witness evaluation was measured at ~2 ms on the Panda,
     20x a distance query, while batched builds pay ~0.12 ms per colliding sample and use them).
@@ -229,6 +230,7 @@ class SampleCovering(CertifiedMap):
         self.refining = bool(lazy)
         self.segment_query_limit = 256
         self.lazy_witnesses = False
+        self.segment_r_min = 1e-4
         self._recent: list[tuple[list[float], float, int]] = []
         self._wraps = np.array(robot.wraps, dtype=bool)
         self._any_wrap = bool(self._wraps.any())
@@ -724,7 +726,9 @@ class SampleCovering(CertifiedMap):
         parameter among them (:meth:`_exit`, on the ball's copy nearest the point), and continue
         from there; the union of open balls is open, so a covered segment always has a ball
         holding the exit point. With ``refining``, an uncovered point gets an exact query (a new
-        ball centred on it), at most ``segment_query_limit`` per call.
+        ball centred on it), at most ``segment_query_limit`` per call; the walk gives up (False)
+        when such a ball is not FREE or its radius is below ``segment_r_min`` [m] (the segment
+        comes that close to an obstacle: the radii would shrink without end).
         """
         added = 0
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
@@ -734,21 +738,22 @@ class SampleCovering(CertifiedMap):
             t = t0
             while True:
                 x = np.minimum(np.maximum(a + t * d, self.lower), self.upper)
-                ids = self._containing(x, _FREE)
-                if ids.size == 0 and self.refining and added < self.segment_query_limit:
-                    xq = self.robot.wrap(x) if self._any_wrap else x
-                    D = self.certifier.distance.pair_distances_batch(xq[None, :])
-                    added += 1
-                    new = self._add(xq[None, :], D, self.lazy_witnesses)
-                    if self._lab[new[0]] != _FREE:
-                        return False
-                    ids = new
                 best = -math.inf
-                for i in ids.tolist():
+                for i in self._containing(x, _FREE).tolist():
                     c = self._image(self._C[i], x)
                     best = max(best, self._exit(a - c, d, float(self._r[i]), t))
                     if best >= t1:
                         break
+                if best <= t and self.refining and added < self.segment_query_limit:
+                    # Nothing certified reaches past x (or x sits on a ball's boundary): one exact
+                    # query at x certifies a ball centred on it.
+                    xq = self.robot.wrap(x) if self._any_wrap else x
+                    D = self.certifier.distance.pair_distances_batch(xq[None, :])
+                    added += 1
+                    i = int(self._add(xq[None, :], D, self.lazy_witnesses)[0])
+                    if self._lab[i] != _FREE or self._r[i] < self.segment_r_min:
+                        return False  # in collision, or too close to an obstacle to be worth it
+                    best = self._exit(a - self._image(self._C[i], x), d, float(self._r[i]), t)
                 if best >= t1:
                     break
                 if best <= t:
