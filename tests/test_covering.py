@@ -305,6 +305,8 @@ def test_lazy_walk_grows_balls_along_a_free_segment(seed_cert):
     assert seed_cert.distance.distance_batch(P).min() > 0.05
     assert cov.segment_in_inner(qa, qb)
     assert cov.queries >= 2
+    cov.refining = False
     assert np.all(cov.labels(P) == Label.FREE)
+    cov.refining = True
     cov.segment_r_min = 10.0  # no ball is that large: a lazy walk on new ground gives up
     assert not cov.segment_in_inner(np.array([-2.0, 2.0]), np.array([-1.5, 2.5]))
