@@ -59,7 +59,14 @@ NO_SO2_PLANNERS = ("AORRTC",)
 #: Default uniform-grid resolution (cells per joint) for 2-D problems.
 DEFAULT_GRID_RESOLUTION = 64
 
-#: Default lazy structure for n >= 3 joints (scripts/bench_ompl.py, "inner structure").
+#: Default lazy structure for n >= 3 joints, chosen by measurement (scripts/bench_ompl.py, section
+#: ``inner``; Panda, inner mode, certified motions, panda_table_shelf + 3 bookshelf_small problems,
+#: 2 seeds each, 5 s limit): the lazy sample covering found 8/8 (median 215 ms, 724 queries), the
+#: lazy cell tree 2/8 (median 1.4 s). The covering spends one query at the state itself and
+#: certifies it whenever its distance exceeds the backend tolerance, with a ball that later
+#: states reuse; the tree spends a query per level down a branch and leaves every state within
+#: about r_min of an obstacle UNKNOWN, which here includes the goals (RRTConnect: "unable to
+#: sample any valid states for goal tree").
 LAZY_DEFAULT = "samples"
 
 MOTIONS = ("certified", "walk", "discrete")

@@ -313,7 +313,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sets", default="table_pick_panda,bookshelf_small_panda,box_panda")
     ap.add_argument("--mbm-root", default="/work/shared/mbm/panda")
     ap.add_argument("--time", type=float, default=5.0, help="planning time limit [s]")
-    ap.add_argument("--segments", type=int, default=60)
+    ap.add_argument("--segments", type=int, default=200)
     ap.add_argument("--seeds", type=int, default=2, help="seeds per problem (inner section)")
     ap.add_argument("--json", metavar="OUT")
     args = ap.parse_args(argv)
