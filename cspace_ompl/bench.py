@@ -3,8 +3,9 @@
 Two experiments, each a plain-Python function returning one ``dict`` per CSV row, wrapped by the
 ``cspace-ompl bench`` subcommands:
 
-* :func:`completeness_sweep`: for every grid resolution, displacement bound, approximation and
-  planner, ``trials`` seeded planning runs on one problem. A row records the success rate, how many
+* :func:`completeness_sweep`: for every grid resolution, displacement bound, approximation
+  (``inner``: FREE states and certified motions; ``inner_walk``: FREE states and motions inside
+  FREE cells, the pure inner approximation; ``outer``; ``exact``) and planner, ``trials`` seeded planning runs on one problem. A row records the success rate, how many
   returned paths FAIL the certified verification (:func:`cspace_ompl.planning.verify`), the median
   planning time, the certified free / occupied / unknown volume fractions of the map and the
   distance queries spent (map build + planning). :func:`clearance_prediction` gives the resolution
@@ -53,6 +54,14 @@ import numpy as np
 from .errors import ConfigError
 
 log = logging.getLogger(__name__)
+
+__all__ = ["APPROXES", "BASELINE", "BASELINE_MOTION", "COMPLETENESS_COLUMNS", "COMPLETENESS_DOC",
+           "ClearancePrediction", "LogPlanner", "MBM_COLUMNS", "MBM_DOC", "OMPL_STATUS",
+           "RUN_PROPERTIES", "Run", "clearance_prediction", "completeness_sweep", "grid_connects",
+           "grid_step", "library_versions", "machine_info", "markdown_table", "mbm_summary",
+           "mbm_sweep", "ompl_log_text", "ompl_log_to_database", "plot_completeness", "plot_mbm",
+           "provenance", "read_results_csv", "run_completeness", "run_mbm", "text_table",
+           "validate_endpoints", "write_csv", "write_ompl_log"]
 
 # ---------------------------------------------------------------------------------- columns
 #: Columns of the completeness CSV, in order (units in :data:`COMPLETENESS_DOC`).
@@ -105,6 +114,7 @@ MBM_COLUMNS: tuple[str, ...] = (
     "set", "problem", "request", "mode", "planner", "seed", "start_valid", "goal_valid", "skipped",
     "found", "time", "time_limit", "validity_checks", "motion_checks", "distance_queries",
     "certified", "colliding", "verify_reason", "verify_queries", "waypoints", "length",
+    "wall_time", "note",
 )
 
 #: One line per MotionBenchMaker column: meaning and unit.
@@ -129,7 +139,9 @@ MBM_DOC: dict[str, str] = {
     "verify_reason": "the verification's reason (certified, collision ..., uncertifiable ...)",
     "verify_queries": "distance queries spent by the verification",
     "waypoints": "states of the returned path",
-    "length": "path length in the OMPL space's metric [rad]",
+    "length": "path length: sum of the Euclidean norms of the segments' joint offsets [rad]",
+    "wall_time": "wall time of the whole run: setup, planning, verification [s]",
+    "note": "why a problem was skipped or no path was returned",
 }
 
 
@@ -646,7 +658,7 @@ def plot_completeness(rows: Sequence[dict[str, Any]], path: str | os.PathLike, *
             continue
         key = (str(r["approx"]), str(r["bound"]), str(r["planner"]))
         series.setdefault(key, []).append((res, succ, inv))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), sharex=True)
     colours = {"inner": "tab:green", "inner_walk": "tab:olive", "outer": "tab:red",
                "exact": "tab:blue"}
     styles = {"link": "-", "joint": "--", "global": ":"}
@@ -684,12 +696,14 @@ def plot_completeness(rows: Sequence[dict[str, Any]], path: str | os.PathLike, *
             ax.axvline(prediction.resolution, color="k", linestyle="--", alpha=0.7,
                        label=f"{PREDICTION_LABEL}: N* = {prediction.resolution:.3g}")
         for bound, n_conn in first_connected.items():
-            ax.axvline(n_conn, color="tab:green", linestyle=styles.get(bound, "-"), alpha=0.35,
-                       linewidth=3, label=f"FREE cells connect start and goal ({bound}, measured)")
-    axes[0].legend(fontsize=8, loc="best")
+            ax.axvline(n_conn, color="tab:green", linestyle=styles.get(bound, "-"), alpha=0.3,
+                       linewidth=4, zorder=0,
+                       label=f"FREE cells connect start and goal ({bound} bound, measured)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.17 + 0.02 * max(0, len(labels) // 3 - 3), 1, 1))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -864,9 +878,8 @@ def _plan_run(problem: Any, key: str, seed: int, problem_index: int = 0, **kwarg
         res = plan(problem, seed=seed, **kwargs)
     except AssertionError as exc:
         log.error("%s seed %d: %s", key, seed, exc)
-        return Run(key, seed, True, _time.perf_counter() - t0, STATUS_EXACT, False,
-                   "collision at" in str(exc) and "None" not in str(exc), 0, 0, 0, 0,
-                   math.nan, 0, f"soundness bug: {exc}", problem_index)
+        return Run(key, seed, True, _time.perf_counter() - t0, STATUS_EXACT, False, False, 0, 0,
+                   0, 0, math.nan, 0, f"soundness bug: {exc}", problem_index)
     except PlanningError as exc:
         return Run(key, seed, False, 0.0, 0, False, False, 0, 0, 0, 0, math.nan, 0, str(exc),
                    problem_index)
@@ -1058,7 +1071,7 @@ def _cell(v: Any) -> str:
 
 def _numeric(s: str) -> bool:
     try:
-        float(s.rstrip("%").replace(" s", ""))
+        float(s.rstrip("%").replace(" ms", "").replace(" s", ""))
         return True
     except ValueError:
         return False
@@ -1258,7 +1271,7 @@ def mbm_sweep(dir: str | os.PathLike, robot: str = "panda_collision",
         stream: When given, one progress line per problem is written to it.
 
     Returns:
-        One dict per (problem, mode) with the keys of :data:`MBM_COLUMNS` plus ``note``.
+        One dict per (problem, mode) with the keys of :data:`MBM_COLUMNS`.
     """
     from .errors import CSpaceError
     from .problem import load_mbm_problem
@@ -1359,7 +1372,7 @@ def mbm_summary(rows: Sequence[dict[str, Any]]) -> list[list[Any]]:
     return out
 
 
-def _mbm_log_planners(runs: Sequence[Run], planner: str, time: float, approx_of: dict[str, str],
+def _mbm_log_planners(runs: Sequence[Run], planner: str, approx_of: dict[str, str],
                       baseline: Any) -> list[LogPlanner]:
     out = []
     for mode in dict.fromkeys(r.key for r in runs):
@@ -1370,9 +1383,6 @@ def _mbm_log_planners(runs: Sequence[Run], planner: str, time: float, approx_of:
         out.append(LogPlanner(f"{planner}_{mode}", tuple(common), RUN_PROPERTIES,
                               tuple(_run_values(r) for r in runs if r.key == mode)))
     return out
-
-
-MBM_CSV_COLUMNS = MBM_COLUMNS + ("wall_time", "note")
 
 
 def run_mbm(args: Any, stream: Any = None) -> list[dict[str, Any]]:
@@ -1403,7 +1413,7 @@ def run_mbm(args: Any, stream: Any = None) -> list[dict[str, Any]]:
                       baseline_motion=("OMPL default: 1% of the space's maximum extent"
                                        if baseline == "discrete" else f"every {baseline} rad"),
                       wall_time=f"{total:.1f} s")
-    write_csv(args.out, rows, MBM_CSV_COLUMNS, meta)
+    write_csv(args.out, rows, MBM_COLUMNS, meta)
     print("", file=stream)
     print(text_table(MBM_TABLE_HEADER, mbm_summary(rows)), file=stream)
     print(f"\nresults -> {args.out} ({total:.1f} s)", file=stream)
@@ -1418,7 +1428,7 @@ def run_mbm(args: Any, stream: Any = None) -> list[dict[str, Any]]:
         approx_of[BASELINE] = "exact"
         invalid = len({r["request"] for r in rows if _truthy(r.get("skipped"))})
         write_ompl_log(args.ompl_log, f"mbm_{Path(args.dir).name}",
-                       _mbm_log_planners(runs, planner, float(args.time), approx_of, baseline),
+                       _mbm_log_planners(runs, planner, approx_of, baseline),
                        time_limit=float(args.time), total_time=total, seed=int(args.seed),
                        setup=setup, start=start,
                        properties={"problem_set": Path(args.dir).name, "robot": args.robot,

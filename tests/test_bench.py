@@ -219,7 +219,7 @@ def test_mbm_csv_has_the_documented_columns(tmp_path, capsys):
                  "--ompl-log", str(log)])
     assert code == 0
     header = next(line for line in out.read_text().splitlines() if not line.startswith("#"))
-    assert tuple(header.split(",")) == bench.MBM_CSV_COLUMNS
+    assert tuple(header.split(",")) == bench.MBM_COLUMNS
     assert set(bench.MBM_DOC) == set(bench.MBM_COLUMNS)
     meta, rows = bench.read_results_csv(out)
     assert meta["robot"] == "panda_collision" and "baseline_motion" in meta

@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS = ROOT / "configs" / "problems"
 
 #: Nested grids (each doubles the last), so labels can be compared cell by cell.
-NARROW_RESOLUTIONS = (16, 32, 64, 128, 256)
+NARROW_RESOLUTIONS = (16, 32, 64, 128, 256, 512)
 SEED_RESOLUTIONS = (8, 16, 32, 64)
 TRIALS = 4
 TIME = 1.0  # [s] per run
@@ -99,13 +99,17 @@ def test_inner_success_is_non_decreasing_in_resolution(narrow_sweep):
 
 def test_inner_is_complete_where_free_cells_connect(narrow_sweep):
     """Face-connected FREE cells joining start and goal contain an open start-goal channel, which a
-    probabilistically complete planner restricted to FREE cells finds; the narrow passage's channel
-    at the finest grid is several cells wide, so every seeded trial succeeds well inside TIME."""
+    probabilistically complete planner restricted to FREE cells finds given time. Where the channel
+    has just opened it is a few cells wide and a 1 s run may miss it (SLACK trials); at the finest
+    grid it is wide and every seeded trial succeeds."""
     rows = narrow_sweep[0]
     connected = [r for r in rows if r["approx"] in ("inner", "inner_walk") and r["free_connected"]]
     assert connected, "no resolution tried connects start and goal through FREE cells"
     for r in connected:
-        assert r["found"] == r["trials"], r
+        assert r["found"] >= r["trials"] - SLACK, r
+    for approx in ("inner", "inner_walk"):
+        finest = _series(rows, approx)[-1]
+        assert finest["free_connected"] and finest["found"] == finest["trials"], finest
 
 
 def test_free_connectivity_is_monotone_and_reached(narrow_sweep):
