@@ -82,6 +82,9 @@ class ExactDistance:
 
     def distance_batch(self, Q: np.ndarray) -> np.ndarray:
         """Signed distance [m] (minimum over pairs), (m,)."""
+        fast = getattr(self.backend, "min_distance_batch", None)
+        if fast is not None:  # reads one result per configuration instead of one per pair
+            return fast(Q)
         D = self.pair_distances_batch(Q)
         return D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
 
