@@ -132,7 +132,8 @@ def test_panda_two_joint_slice_is_sound():
     dist = ExactDistance(robot, scene, "coal")
     grid = UniformGrid.build(certifier(dist), 32)
     n_free, n_occ = assert_cells_sound(grid, dist, np.arange(grid.total), 10, seed=5)
-    # coal's iterative penetration depths are not trusted, so only FREE cells are certified here.
+    # coal's EPA depths are never trusted: OCCUPIED cells here come only from closed-form witness
+    # depths (possibly none); every certified cell of either label was checked above.
     assert n_free > 100
     assert n_occ == int(np.count_nonzero(grid.labels_flat == OCC))
 
