@@ -250,3 +250,25 @@ def test_mbm_counts_invalid_endpoints_instead_of_dropping_them(tmp_path):
         assert "goal in collision" in r["note"]
     assert [r.status for r in runs] == [bench.STATUS_INVALID_GOAL] * 2
     assert bench.mbm_summary(rows)[0][:3] == ["inner", 1, 0]
+
+
+# ------------------------------------------------------------------------------- make_results
+def _make_results_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_results", ROOT / "scripts" / "make_results.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_update_touches_only_the_marked_section(tmp_path):
+    mr = _make_results_module()
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Title\n\nbefore\n{mr.START}\nold results\n{mr.END}\nafter\n")
+    assert mr.update_readme(readme, "new table")
+    assert readme.read_text() == f"# Title\n\nbefore\n{mr.START}\nnew table\n{mr.END}\nafter\n"
+    plain = tmp_path / "PLAIN.md"
+    plain.write_text("no markers here\n")
+    assert not mr.update_readme(plain, "new table")
+    assert plain.read_text() == "no markers here\n"
