@@ -10,7 +10,8 @@ Sections (each prints a table; ``--json`` writes every number):
 
 * ``isvalid``: cost per ``isValid`` through ``si.isValid`` of the 2-D grid checker (seed_2r,
   64 x 64, precomputed) against a trivial Python checker (reads the state, compares a number),
-  measured in the same run, interleaved; the ratio is the figure of merit (target <= 1.5).
+  measured in the same run, 40 interleaved rounds of 2000 states, best round each; the ratio is
+  the figure of merit (target <= 1.5).
 * ``segments``: random Panda segments in panda_table_shelf: the certified segment check against
   discrete checks every 0.01 rad and at OMPL's default (1 % of the space's extent): queries per
   segment, wall time, and how many segments with a *certified* collision (a configuration found
@@ -97,12 +98,12 @@ def bench_isvalid(args) -> dict:
     outer = make_checker(si, "outer", cmap=grid)
     rng = np.random.default_rng(0)
     states = []
-    for q in rng.uniform(-math.pi, math.pi, (5000, 2)):
+    for q in rng.uniform(-math.pi, math.pi, (2000, 2)):
         s = space.allocState()
         write(q.tolist(), s)
         states.append(s)
     res = {"trivial": [], "inner": [], "outer": []}
-    for _ in range(7):  # interleaved rounds, medians
+    for _ in range(40):  # short interleaved rounds; the minimum is the least disturbed by load
         for name, c in (("trivial", trivial), ("inner", inner), ("outer", outer)):
             ss.setStateValidityChecker(c)
             si_valid = ss.getSpaceInformation().isValid
@@ -110,7 +111,7 @@ def bench_isvalid(args) -> dict:
             for s in states:
                 si_valid(s)
             res[name].append((time.perf_counter() - t) / len(states) * 1e6)
-    med = {k: statistics.median(v) for k, v in res.items()}
+    med = {k: min(v) for k, v in res.items()}
     rows = [[k, med[k], med[k] / med["trivial"]] for k in ("trivial", "inner", "outer")]
     table("isValid cost, seed_2r grid 64x64 (si.isValid round trip)",
           ["checker", "us per call", "ratio to trivial"], rows)

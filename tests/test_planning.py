@@ -93,8 +93,8 @@ def test_narrow_passage_outer_vs_inner(narrow):
     assert "no path in the inner approximation at resolution 16" in coarse_inner.message
     coarse_outer = plan(narrow, approx="outer", resolution=16, time=2.0, seed=0)
     assert coarse_outer.found  # complete at this resolution; the path may collide
-    assert coarse_outer.verification.certified == dense_free(narrow, coarse_outer.path) or \
-        not coarse_outer.verification.certified
+    if coarse_outer.verification.certified:  # outer paths carry no guarantee, but a certificate does
+        assert dense_free(narrow, coarse_outer.path)
     fine = plan(narrow, approx="inner", resolution=256, time=5.0, seed=0)
     assert fine.found and fine.verification.certified and dense_free(narrow, fine.path)
 
