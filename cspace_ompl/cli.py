@@ -136,8 +136,8 @@ def cmd_build(args: argparse.Namespace) -> int:
     m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                   backend=backend, seed=args.seed, progress=not args.quiet,
                   checkpoint=args.out + ".partial", resume=args.resume, **params)
-    prov = provenance_for(problem.robot, problem.scene, args.method, params, args.bound,
-                          backend or "default")
+    prov = dict(getattr(m, "provenance", None) or provenance_for(
+        problem.robot, problem.scene, args.method, params, args.bound, backend))
     prov["problem"] = str(problem.source)
     save_map(m, args.out, prov)
     _print_map_summary(m, args.out)
@@ -381,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--approx", default="inner,outer")
     bp.add_argument("--planners", default="RRTConnect")
     bp.add_argument("--trials", type=int, default=10)
-    bp.add_argument("--time", type=float, default=2.0)
+    bp.add_argument("--time", type=float, default=2.0, help="planning time per trial [s]")
+    bp.add_argument("--seed", type=int, default=0, help="seed of the first trial (trial k: seed + k)")
     bp.add_argument("--out", required=True, metavar="RESULTS.csv")
     bp.add_argument("--plot", metavar="RESULTS.png")
     bp.add_argument("--ompl-log", metavar="RESULTS.log", help="also write an OMPL benchmark log")
@@ -393,6 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--limit", type=int, default=None)
     bp.add_argument("--time", type=float, default=5.0)
     bp.add_argument("--seed", type=int, default=0)
+    bp.add_argument("--planner", default="RRTConnect", help="OMPL planner for every mode")
+    bp.add_argument("--baseline", default="discrete",
+                    help="baseline motion check: 'discrete' (OMPL's default resolution) or a step [rad]")
     bp.add_argument("--out", required=True, metavar="RESULTS.csv")
     bp.add_argument("--plot", metavar="RESULTS.png")
     bp.add_argument("--ompl-log", metavar="RESULTS.log", help="also write an OMPL benchmark log")
