@@ -305,6 +305,10 @@ def _load_erd(name: str, *, joints, fixed, self_collision) -> Robot:
     inst = loader()
     model, gm = inst.robot.model, inst.robot.collision_model
     srdf = getattr(inst, "srdf_path", None)
+    if not srdf and loader.srdf_filename:
+        # Some loaders (PandaLoaderCollision) never set srdf_path: rebuild it from the parts.
+        candidate = Path(inst.model_path) / loader.path / loader.srdf_subpath / loader.srdf_filename
+        srdf = str(candidate) if candidate.is_file() else None
     h = hashlib.sha256(Path(inst.df_path).read_bytes()).hexdigest()
     key = name.split("_")[0]
     if key in _ERD_DEFAULTS:
