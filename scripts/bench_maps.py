@@ -123,7 +123,7 @@ def print_volume(rows: list[dict], true_free: float) -> None:
 
 
 # ============================================================================ part B
-def workload(robot, kind: str, K: int, rng: np.random.Generator) -> np.ndarray:
+def workload(robot, kind: str, K: int, rng: np.random.Generator, step: float = 0.1) -> np.ndarray:
     lo, hi = robot.lower, robot.upper
     if kind == "uniform":
         return rng.uniform(lo, hi, size=(K, robot.n))
@@ -133,7 +133,7 @@ def workload(robot, kind: str, K: int, rng: np.random.Generator) -> np.ndarray:
         if k % 50 == 0:
             q = rng.uniform(lo, hi)
         else:
-            q = np.clip(q + rng.normal(scale=0.1, size=robot.n), lo, hi)
+            q = np.clip(q + rng.normal(scale=step, size=robot.n), lo, hi)
         Q[k] = q
     return Q
 
@@ -253,6 +253,30 @@ def print_summary(rows: list[dict]) -> None:
               f"{r['mean_us']:8.0f} us/state, UNKNOWN answers {unk:.3f}")
 
 
+def reuse_rows(K: int, steps: list[float]) -> list[dict]:
+    """Lazy covering on random walks of several step sizes: how local must states be to reuse?"""
+    rows = []
+    for step in steps:
+        cert = problem_certifier("panda_table_shelf")
+        Q = workload(cert.robot, "local", K, np.random.default_rng(4), step=step)
+        cov = SampleCovering.lazy(cert)
+        res = run_states(cov, Q, [])
+        w = res["windows"][0]
+        rows.append({"step_rad": step, "states": K, "hit_rate": w["hit_rate"],
+                     "us_per_state": w["us_per_state"], "us_per_hit": w["us_per_hit"],
+                     "balls": cov.ball_count})
+    return rows
+
+
+def print_reuse(rows: list[dict]) -> None:
+    print("\nB2. lazy covering, table_shelf, random walks (restart every 50): reuse against the step "
+          "(per-joint standard deviation)")
+    print(f"{'step rad':>9} {'states':>7} {'hit':>6} {'us/state':>9} {'us/hit':>7} {'balls':>6}")
+    for r in rows:
+        print(f"{r['step_rad']:>9.3f} {r['states']:>7} {r['hit_rate']:>6.3f} {r['us_per_state']:>9.0f} "
+              f"{r['us_per_hit']:>7.0f} {r['balls']:>6}")
+
+
 # ============================================================================ part D
 def motion_rows(M: int, M_tree: int, length: float) -> list[dict]:
     """Short motions from free states: certified segment check vs lazy covering / tree walks."""
@@ -320,11 +344,13 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     vol, true_free = volume_rows(args.budgets)
     print_volume(vol, true_free)
-    panda, motions = [], []
+    panda, motions, reuse = [], [], []
     if not args.skip_panda:
         panda = panda_rows(args.states, args.r_min)
         print_panda(panda, args.states)
         print_summary(panda)
+        reuse = reuse_rows(args.states, [0.001, 0.003, 0.01, 0.03, 0.1])
+        print_reuse(reuse)
         motions = motion_rows(args.motions, max(5, args.motions // 8), args.motion_length)
         print_motions(motions)
     if args.json:
@@ -335,7 +361,8 @@ def main(argv: list[str] | None = None) -> int:
                "numpy": numpy.__version__, "scipy": scipy.__version__,
                "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
                "seconds": time.time() - t0, "true_free_2r": true_free, "volume": vol,
-               "panda": panda, "motions": motions}
+               "panda": panda, "reuse": reuse,
+               "motions": motions}
         args.json.write_text(json.dumps(doc, indent=1))
         print(f"\nwrote {args.json}")
     return 0

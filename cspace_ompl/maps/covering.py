@@ -64,6 +64,7 @@ shrunk by 1e-9 relative so the closed box is inside the open ball), clipped to t
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import warnings
@@ -801,8 +802,6 @@ class SampleCovering(CertifiedMap):
                 if gap < reach:
                     ks.append(k)
             opts.append(ks)
-        import itertools
-
         for combo in itertools.product(*opts):
             yield c + TWO_PI * np.asarray(combo) * self._wraps
 

@@ -225,8 +225,7 @@ class CellTree(CertifiedMap):
 
     @classmethod
     def lazy(cls, certifier: Certifier, *, r_min: float = 0.01,
-                  initial_resolution: int | Sequence[int] = 2,
-                  split: str = "binary") -> "CellTree":
+             initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> "CellTree":
         """A tree that does no work up front: lookups and segment walks refine it on demand."""
         return cls(certifier, r_min=r_min, initial_resolution=initial_resolution, split=split,
                    budget=None, lazy=True)
