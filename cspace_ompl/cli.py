@@ -140,6 +140,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         problem.robot, problem.scene, args.method, params, args.bound, backend))
     prov["problem"] = str(problem.source)
     save_map(m, args.out, prov)
+    Path(args.out + ".partial").unlink(missing_ok=True)  # the build is complete and saved
     _print_map_summary(m, args.out)
     return EXIT_OK
 

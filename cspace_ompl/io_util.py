@@ -18,6 +18,7 @@ def _atomic(path: Path, write) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
@@ -31,6 +32,12 @@ def _atomic(path: Path, write) -> None:
         raise
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     _atomic(path, lambda f: f.write(text.encode("utf-8")))
@@ -41,6 +48,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     _atomic(path, lambda f: f.write(data))
 
 
-def atomic_save_npz(path: Path, **arrays: Any) -> None:
-    """``np.savez`` to ``path`` atomically (the name is used as given, no ``.npz`` appended)."""
-    _atomic(path, lambda f: np.savez(f, **arrays))
+def atomic_save_npz(path: Path, *, compress: bool = False, **arrays: Any) -> None:
+    """``np.savez`` (or ``savez_compressed``) to ``path`` atomically (no ``.npz`` appended)."""
+    save = np.savez_compressed if compress else np.savez
+    _atomic(path, lambda f: save(f, **arrays))

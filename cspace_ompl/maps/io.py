@@ -26,8 +26,6 @@ import importlib
 import importlib.metadata
 import json
 import logging
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -35,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import CSpaceError, MapFileError, MapMismatch
+from ..io_util import atomic_save_npz
 from .cells import CertifiedMap
 
 logger = logging.getLogger(__name__)
@@ -125,22 +124,7 @@ def provenance_for(robot, scene, method: str, params: dict, bound: str,
 # ============================================================================ atomic writes
 def _atomic_savez(path: Path, arrays: dict[str, np.ndarray], compress: bool) -> None:
     """Write ``arrays`` to ``path`` as .npz through a temporary file + ``os.replace``."""
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compress else np.savez)(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_save_npz(Path(path), compress=compress, **arrays)
 
 
 def _check_plain(name: str, arr: np.ndarray) -> np.ndarray:
