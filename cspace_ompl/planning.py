@@ -236,8 +236,8 @@ def default_map(problem: Any, approx: str, *, method: str | None = None,
         return CellTree.lazy(certifier, **kwargs)
     if method == "samples":
         if approx == "outer":
-            raise PlanningError("a sample covering certifies only free regions; use the tree "
-                                "(method 'tree') for approx 'outer'")
+            raise PlanningError("a lazy sample covering certifies free balls only (its occupied "
+                                "balls are off in lazy use); use method 'tree' for approx 'outer'")
         from .maps.covering import SampleCovering
 
         return SampleCovering.lazy(certifier)  # ball radii come from the distances: no r_min

@@ -122,7 +122,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     for approx, what in (("inner", "inner (FREE states, certified motions: a motion may cross cells "
                                    "that are not FREE when the segment check certifies it) succeeds "
                                    "in every trial"),
-                         ("inner_walk", "the pure inner approximation (FREE states and motions) "
+                         ("inner_walk", "The pure inner approximation (FREE states and motions) "
                                         "succeeds in every trial")):
         n = first(full, approx)
         if any(r["approx"] == approx for r in rows):

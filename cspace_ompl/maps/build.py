@@ -166,7 +166,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         method: ``"grid"`` (uniform grid), ``"tree"`` (adaptive cell tree) or ``"samples"``
             (sample covering).
         resolution: Grid cells per joint (int or one per joint); for trees the initial resolution.
-        r_min: Tree: smallest cell half-width [rad or m] worth refining.
+        r_min: Tree: weighted cell radius sum_j w_j delta_j [m] below which an UNKNOWN cell is not split.
         samples: Covering: number of samples.
         budget: Tree / covering: distance-query budget.
         bound: Displacement bound kind: ``"global"``, ``"joint"`` or ``"link"``.
