@@ -144,3 +144,62 @@ def test_console_script_runs_as_a_process():
     r = subprocess.run([sys.executable, "-m", "cspace_ompl.cli", "check", SEED, "--q", "1"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
+
+
+# ------------------------------------------------------------------------------ maps and plans
+def test_build_cells_show_as_documented(tmp_path, capsys):
+    m, c, png = tmp_path / "m.npz", tmp_path / "c.npz", tmp_path / "m.png"
+    code, out, _ = run(["build", SEED, "--method", "grid", "--resolution", "32", "--out", m, "-q"],
+                       capsys)
+    assert code == 0 and "grid map" in out and m.is_file()
+    assert not Path(str(m) + ".partial").exists()
+    code, out, _ = run(["cells", m, "--out", c], capsys)
+    assert code == 0
+    with np.load(c, allow_pickle=False) as z:
+        assert z["lower"].shape == (1024, 2) and z["upper"].dtype == np.float64
+        assert z["label"].dtype == np.uint8 and set(np.unique(z["label"])) <= {0, 1, 2}
+        assert list(z["joint_names"]) == ["joint1", "joint2"]
+    code, out, _ = run(["show", m, "--problem", SEED, "--out", png], capsys)
+    assert code == 0 and png.stat().st_size > 10_000
+
+
+def test_map_for_another_problem_is_refused(tmp_path, capsys):
+    m = tmp_path / "m.npz"
+    assert run(["build", SEED, "--method", "grid", "--resolution", "8", "--out", m, "-q"], capsys)[0] == 0
+    other = str(ROOT / "configs/problems/narrow_2r.yaml")
+    code, _, err = run(["plan", other, "--map", m, "--no-plot"], capsys)
+    _assert_one_line_error(code, err, "scene")
+
+
+def test_plan_then_verify(tmp_path, capsys):
+    path = tmp_path / "p.json"
+    code, out, _ = run(["plan", SEED, "--out", path, "--no-plot", "-q"], capsys)
+    assert code == 0 and "CERTIFIED" in out
+    doc = json.loads(path.read_text())
+    assert doc["joint_names"] == ["joint1", "joint2"] and doc["certified"] is True
+    code, out, _ = run(["verify", SEED, "--path", path], capsys)
+    assert code == 0 and out.startswith("certified")
+
+
+def test_verify_rejects_a_path_through_a_thin_plate(tmp_path, capsys):
+    """A 2 mm plate that a discrete check at 0.05 rad misses (tests/test_segment.py)."""
+    p = _problem(tmp_path, scene_text="obstacles:\n  - {type: box, min: [1.3, 0.019], max: [1.6, 0.021]}\n",
+                 start="[-0.5, 0.0]", goal="[0.5, 0.0]")
+    path = tmp_path / "thin.json"
+    path.write_text(json.dumps({"joint_names": ["joint1", "joint2"],
+                                "waypoints": [[-0.5, 0.0], [0.5, 0.0]]}))
+    code, out, _ = run(["verify", p, "--path", path], capsys)
+    assert code == 1
+    assert "segment 0" in out and "configuration in collision" in out
+
+
+def test_unsolvable_problem_says_so_plainly(capsys):
+    enclosed = str(ROOT / "configs/problems/enclosed_2r.yaml")
+    code, out, _ = run(["plan", enclosed, "--time", "0.5", "--no-plot", "-q"], capsys)
+    assert code == 1 and "no path in the inner approximation" in out
+
+
+def test_start_in_collision_is_a_clear_error(tmp_path, capsys):
+    p = _problem(tmp_path, start="[1.5707963, 0.0]")
+    code, _, err = run(["plan", p, "--no-plot", "-q"], capsys)
+    _assert_one_line_error(code, err, "start")
