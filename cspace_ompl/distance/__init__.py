@@ -89,7 +89,11 @@ class ExactDistance:
         return D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
 
     def in_collision_batch(self, Q: np.ndarray) -> np.ndarray:
-        """Collision verdicts (m,): True when some pair is at distance <= 0 (touching counts)."""
+        """Collision verdicts (m,): True when some pair is at distance <= 0 (touching counts;
+        a backend's collision-only fast path may differ on exact contact, a set of measure zero)."""
+        fast = getattr(self.backend, "collision_batch", None)
+        if fast is not None:
+            return fast(Q)
         return self.distance_batch(Q) <= 0.0
 
     def link_distances_batch(self, Q: np.ndarray) -> np.ndarray:

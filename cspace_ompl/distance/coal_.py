@@ -133,6 +133,26 @@ class CoalBackend(DistanceBackend):
         out[:, self.constant_pairs] = self._constant
         return out
 
+    def collision_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Collision verdicts (m,) through ``pin.computeCollisions`` (stops at the first pair).
+
+        About 2x cheaper than a distance query; used by ``ExactDistance.in_collision_batch`` and
+        the exact-mode checker. A verdict, not a certificate: certificates always come from
+        distances. Pairs no planning joint moves count through their stored distance.
+        """
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        self.queries += Q.shape[0]
+        if not self.pairs:
+            return np.zeros(Q.shape[0], dtype=bool)
+        if self._constant.size and float(self._constant.min()) <= 0.0:
+            return np.ones(Q.shape[0], dtype=bool)
+        if self._varying.size == 0:
+            return np.zeros(Q.shape[0], dtype=bool)
+        model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
+        qs = self.robot.to_pin_batch(Q)
+        collide = pin.computeCollisions
+        return np.fromiter((collide(model, data, gm, gd, q, True) for q in qs), bool, Q.shape[0])
+
     def min_distance_batch(self, Q: np.ndarray) -> np.ndarray:
         """Signed distance [m] (minimum over pairs), (m,), reading one result per configuration.
 

@@ -144,7 +144,8 @@ class _Checker(ob.StateValidityChecker):
 
 
 class ExactChecker(_Checker):
-    """Valid iff the exact distance is positive (one distance query per call).
+    """Valid iff the exact backend finds no collision (one query per call; coal answers it with
+    a collision-only check that stops at the first colliding pair).
 
     Args:
         si: The OMPL space information (of :func:`cspace_ompl.ompl.spaces.make_space`).
@@ -156,16 +157,14 @@ class ExactChecker(_Checker):
     def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance) -> None:
         super().__init__(si, distance.robot)
         self.distance = distance
-        self._batch = distance.pair_distances_batch
+        self._collides = distance.in_collision_batch
 
     def valid_q(self, q: Sequence[float]) -> bool:
-        D = self._batch(np.asarray(q, dtype=np.float64).reshape(1, -1))
-        return bool(D.shape[1] == 0 or D.min() > 0.0)
+        return not bool(self._collides(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
 
     def isValid(self, state) -> bool:  # noqa: N802
         self.calls += 1
-        D = self._batch(np.asarray(self._read(state), dtype=np.float64).reshape(1, -1))
-        return bool(D.shape[1] == 0 or D.min() > 0.0)
+        return not bool(self._collides(np.asarray(self._read(state), dtype=np.float64).reshape(1, -1))[0])
 
     def clearance_q(self, q: Sequence[float]) -> float:
         """Exact distance minus the backend tolerance [m]: a certified lower bound."""
