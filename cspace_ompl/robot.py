@@ -468,7 +468,9 @@ def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
     """All geometry pairs that can move relative to each other, minus SRDF-disabled pairs.
 
     A pair whose relative pose depends on no planning joint is dropped (its distance is a
-    constant). Without an SRDF, geometries on adjacent bodies are dropped too.
+    constant). Geometries on adjacent bodies (one body's joint is the other's parent) are dropped
+    too, SRDF or not, as MoveIt always does: some shipped SRDFs omit them although their meshes
+    touch at every configuration (example-robot-data's kinova: link_1 / link_2).
     """
     work = pin.GeometryModel(gm) if hasattr(pin, "GeometryModel") else gm
     work.addAllCollisionPairs()
@@ -484,7 +486,7 @@ def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
         sa, sb = set(model.supports[ja]), set(model.supports[jb])
         if not ((sa ^ sb) & planning):
             continue
-        if not srdf and (model.parents[ja] == jb or model.parents[jb] == ja):
+        if model.parents[ja] == jb or model.parents[jb] == ja:
             continue
         out.append((min(a, b), max(a, b)))
     return sorted(set(out))
