@@ -210,11 +210,19 @@ class Robot:
         return Q
 
     def difference(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
-        """Shortest coordinate difference qb - qa (continuous joints take the short way round)."""
+        """Shortest coordinate difference qb - qa (continuous joints take the short way round).
+
+        On a continuous joint the raw difference is kept when |qb - qa| <= pi and wrapped into
+        [-pi, pi) otherwise: exactly the direction of OMPL's ``SO2StateSpace::interpolate``. In
+        particular an antipodal pair (difference exactly +pi, e.g. -pi/2 -> pi/2) goes the +pi
+        way, and the reversed pair the -pi way, i.e. along the same arc (a plain wrap into
+        [-pi, pi) would send both the -pi way: two different arcs, one of them not OMPL's).
+        """
         d = np.asarray(qb, dtype=np.float64) - np.asarray(qa, dtype=np.float64)
         w = self.wraps
         if w.any():
-            d[..., w] = (d[..., w] + math.pi) % (2 * math.pi) - math.pi
+            dw = d[..., w]
+            d[..., w] = np.where(np.abs(dw) <= math.pi, dw, (dw + math.pi) % (2 * math.pi) - math.pi)
         return d
 
     # ------------------------------------------------------------------ kinematics

@@ -387,7 +387,8 @@ class UniformGrid(CertifiedMap):
         """Start and displacement of the segment qa -> qb in cell units, in plain Python.
 
         The same formulas as ``robot.wrap`` / ``robot.difference`` (continuous joints: start
-        wrapped into [-pi, pi), displacement the short way round, in [-pi, pi)).
+        wrapped into [-pi, pi), displacement the short way round: the raw difference when it is
+        within [-pi, pi], as OMPL's SO2 interpolation, else wrapped into [-pi, pi)).
         """
         qa = qa.tolist() if isinstance(qa, np.ndarray) else list(qa)
         qb = qb.tolist() if isinstance(qb, np.ndarray) else list(qb)
@@ -399,7 +400,8 @@ class UniformGrid(CertifiedMap):
             x, y = float(x), float(y)
             d = y - x
             if wrap:
-                d = (d + pi) % _TWO_PI - pi
+                if not -pi <= d <= pi:
+                    d = (d + pi) % _TWO_PI - pi
                 x = (x + pi) % _TWO_PI - pi
             t0.append((x - a) / h)
             dt.append(d / h)
