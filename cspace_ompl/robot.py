@@ -30,6 +30,14 @@ import coal  # noqa: E402
 
 REVOLUTE, CONTINUOUS, PRISMATIC = "revolute", "continuous", "prismatic"
 
+#: Largest |value| [rad] of a continuous-joint coordinate that map lookups and walks accept
+#: (:meth:`Robot.wrappable`). Floating-point wrapping reduces modulo fl(2 pi), which is
+#: 2.4e-16 rad short of 2 pi, so wrapping x is off the true angle (the one forward kinematics
+#: sees through cos/sin) by about |x| / (2 pi) * 2.4e-16 rad plus the rounding of x + pi:
+#: below 2e-14 rad up to this limit, far inside every certificate's floating-point allowance,
+#: but 0.04 rad at 1e15 rad. Larger (or non-finite) values are answered UNKNOWN.
+WRAP_LIMIT = 64.0 * math.pi
+
 _KIND_BY_SHORTNAME = {
     "JointModelRX": REVOLUTE,
     "JointModelRY": REVOLUTE,
@@ -208,6 +216,15 @@ class Robot:
         if w.any():
             Q[..., w] = (Q[..., w] + math.pi) % (2 * math.pi) - math.pi
         return Q
+
+    def wrappable(self, Q: np.ndarray) -> np.ndarray:
+        """(m,) bool (or a bool for one configuration): every coordinate finite and every
+        continuous one within +-:data:`WRAP_LIMIT`, so that wrapping it is exact enough for a map
+        lookup. Anything else is not a configuration a map may call FREE."""
+        Q = np.asarray(Q, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(Q) & (~self.wraps | (np.abs(Q) <= WRAP_LIMIT))
+        return np.all(ok, axis=-1)
 
     def difference(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
         """Shortest coordinate difference qb - qa (continuous joints take the short way round).

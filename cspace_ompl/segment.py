@@ -38,6 +38,7 @@ REASON_START = "start in collision"
 REASON_END = "end in collision"
 REASON_MIDPOINT = "collision at a bisection point"
 REASON_MIN_LENGTH = "uncertifiable below min_length"
+REASON_NONFINITE = "non-finite configuration"
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,8 @@ class SegmentResult:
             None.
         queries: Exact distance queries spent (configurations evaluated; cache hits excluded).
         reason: ``"certified"``, ``"start in collision"``, ``"end in collision"``,
-            ``"collision at a bisection point"`` or ``"uncertifiable below min_length"``.
+            ``"collision at a bisection point"``, ``"uncertifiable below min_length"`` or
+            ``"non-finite configuration"`` (an end with a NaN or infinite coordinate).
         t: Segment parameter in [0, 1] of ``collision_at`` (or of the uncertifiable piece), or None.
     """
 
@@ -149,8 +151,13 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
        check (test every r rad) misses an obstacle thinner than the motion between two tests.
     4. Floating point: the evaluated configurations are q~(t) = fl(qa + t dq) (and qb itself at
        t = 1, the same configuration as qa + dq up to rounding and whole turns of continuous
-       joints), within e_j = 8 eps (|qa_j| + |dq_j|) of the exact q(t) (t is a dyadic rational,
-       so t dq is exact up to one rounding). Bounding a piece's displacement with |Delta| + 2e instead of |Delta| covers
+       joints), within e_j = 8 eps (|qa_j| + |qb_j| + |dq_j|) of the exact q(t) (t is a dyadic
+       rational, so t dq is exact up to one rounding). The |qb_j| term covers dq itself:
+       computing qb - qa and wrapping it (a reduction modulo fl(2 pi), 2.4e-16 rad short of 2 pi
+       per turn) errs by under 2 eps (|qa_j| + |qb_j| + pi), so qb is within e_j of qa + dq
+       (mod 2 pi); without it a far-off qb (1e15 rad on a continuous joint: 0.04 rad of
+       wrapping error) let D_p(qb) stand in for a configuration it is not.
+       Bounding a piece's displacement with |Delta| + 2e instead of |Delta| covers
        the exact segment between the exact endpoints: d_p(q(t)) >= D_p(q~(t0)) - tol -
        B_p(|q(t) - q~(t0)|) and |q(t) - q~(t0)| <= s |Delta| + 2e. The pair bound B_p is increasing
        in every coordinate, so the inequality of step 2 only gets stricter.
@@ -175,8 +182,10 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     q_end = np.asarray(qb, dtype=np.float64).reshape(-1)
     # q_end is the same configuration as qa + dq (equal mod 2 pi on continuous joints, equal up
     # to rounding elsewhere); querying it as given lets consecutive segments share cache entries.
+    if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(q_end))):
+        return SegmentResult(False, None, 0, REASON_NONFINITE, None)  # and no endless bisection
     dq = robot.difference(qa, q_end)
-    slack = 2 * _FP_SLACK * (np.abs(qa) + np.abs(dq))
+    slack = 2 * _FP_SLACK * (np.abs(qa) + np.abs(q_end) + np.abs(dq))  # step 4
     abs_dq = np.abs(dq)
     span = float(abs_dq.max()) if abs_dq.size else 0.0
 
@@ -332,5 +341,5 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
 
 
 __all__ = ["DiscreteResult", "DistanceCache", "REASON_CERTIFIED", "REASON_END", "REASON_MIDPOINT",
-           "REASON_MIN_LENGTH", "REASON_START", "SegmentResult", "certify_segment",
+           "REASON_MIN_LENGTH", "REASON_NONFINITE", "REASON_START", "SegmentResult", "certify_segment",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric"]

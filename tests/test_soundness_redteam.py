@@ -147,3 +147,132 @@ def test_antipodal_motion_is_certified_along_ompls_arc_only(arm2, arm2_maps):
     write(qb.tolist(), s2)
     assert not val.checkMotion(s1, s2) and not val.checkMotion(s2, s1)
     assert not walk.checkMotion(s1, s2) and not walk.checkMotion(s2, s1)
+
+
+# ============================================================================ bug: float32 input
+def test_float32_configurations_are_looked_up_at_their_value(seed_grid):
+    """BUG (fixed): UniformGrid.label_of / is_free_inner and validity.grid_lookup did their index
+    arithmetic in the input's type; with a numpy float32 configuration that is float32 (NumPy 2
+    keeps float32 - python float in float32), up to ~1e-5 cells off: a point just beyond a FREE
+    cell's certified (inflated) box came back FREE."""
+    p, dist, grid = seed_grid
+    lab = grid.labels_array()
+    lookup = grid_lookup(grid)
+    space = make_space(p.robot)
+    checker = make_checker(ob.SpaceInformation(space), "inner", cmap=grid)
+    faces = np.argwhere((lab[:-1, :] == FREE) & (lab[1:, :] != FREE))
+    offsets = np.linspace(0.0, 4e-6, 41)
+    Q = np.array([[grid.lower[0] + (i + 1) * grid.h[0] + o, grid.lower[1] + (k + 0.5) * grid.h[1]]
+                  for i, k in faces for o in offsets])
+    Q32 = Q.astype(np.float32)
+    truth = grid.labels(Q32.astype(np.float64))
+    fast = np.array([grid.label_of(q) for q in Q32])
+    assert np.array_equal(fast, truth)
+    assert not np.any((np.array([lookup(q) for q in Q32]) == FREE) & (truth != FREE))
+    assert not np.any(np.array([grid.is_free_inner(q) or checker.valid_q(q) for q in Q32])
+                      & (truth != FREE))
+    # Other dtypes and layouts: integer arrays, Python ints, non-contiguous views, float16.
+    rng = np.random.default_rng(2)
+    P = rng.uniform(-4, 4, (400, 4))[:, ::2]  # non-contiguous
+    assert np.array_equal(grid.labels(P), grid.labels(np.ascontiguousarray(P)))
+    assert np.array_equal([grid.label_of(q) for q in P], grid.labels(P))
+    Pi = rng.integers(-3, 4, (200, 2))
+    assert np.array_equal(grid.labels(Pi), grid.labels(Pi.astype(np.float64)))
+    assert np.array_equal([grid.label_of(q) for q in Pi], grid.labels(Pi.astype(np.float64)))
+    assert np.array_equal([grid.label_of(q.tolist()) for q in Pi], grid.labels(Pi.astype(np.float64)))
+    P16 = rng.uniform(-3, 3, (200, 2)).astype(np.float16)
+    assert np.array_equal([grid.label_of(q) for q in P16], grid.labels(P16.astype(np.float64)))
+
+
+# ============================================================================ bug: NaN, inf, huge
+BAD_VALUES = (math.nan, math.inf, -math.inf, 1e300, -1e15)
+
+
+@pytest.fixture(scope="module")
+def three_link_maps():
+    p = load_problem("configs/problems/three_link.yaml")
+    dist = ExactDistance(p.robot, p.scene, "planar")
+    cert = certifier(dist)
+    return p, dist, (UniformGrid.build(cert, 12), CellTree.start(cert, r_min=0.05).build(),
+                     SampleCovering.start(cert, samples=800).build())
+
+
+def _assert_never_free(p, dist, maps):
+    """Every entry point refuses configurations with a NaN, infinite or absurd coordinate."""
+    robot = p.robot
+    bound = DisplacementBound.build(robot, dist.pairs, "link")
+    start = np.asarray(p.start, dtype=np.float64)
+    space = make_space(robot)
+    si = ob.SpaceInformation(space)
+    for bad in BAD_VALUES:
+        for j in range(robot.n):
+            q = start.copy()
+            q[j] = bad
+            if not math.isfinite(bad):  # (a finite angle is a configuration, whatever its size)
+                assert dist.in_collision(q) and bool(dist.in_collision_batch(q[None])[0]), (bad, j)
+                assert not make_checker(si, "exact", distance=dist).valid_q(q.tolist())
+            res = certify_segment(dist, bound, start, q)  # also: terminates (was an endless loop)
+            assert not res.certified and not certify_segment(dist, bound, q, start).certified
+            for m in maps:
+                name = type(m).__name__
+                assert m.label(q) != Label.FREE and not m.is_free_inner(q), (name, bad, j)
+                assert m.labels(np.stack([q, start]))[0] != FREE, (name, bad, j)
+                if hasattr(m, "query_or_add"):
+                    assert m.query_or_add(q) != Label.FREE, (name, bad, j)
+                for a, b in ((start, q), (q, start), (q, q)):
+                    assert not m.segment_in_inner(a, b), (name, bad, j, a, b)
+                assert not make_checker(si, "inner", cmap=m).valid_q(q.tolist()), (name, bad, j)
+                if isinstance(m, UniformGrid):
+                    assert m.label_of(q) != FREE and grid_lookup(m)(q) != FREE, (bad, j)
+
+
+def test_nonfinite_and_huge_inputs_are_never_free_on_the_torus(arm2, arm2_maps):
+    """BUG (fixed): on continuous joints, grid.segment_in_inner(start, [nan, ...]) and every
+    tree walk with a NaN/inf end returned True; 1e300 rad was looked up wherever its
+    floating-point wrap landed (FREE); certify_segment bisected a NaN/inf segment for ever;
+    in_collision(NaN) was False (NaN <= 0 is False); the covering's lookup raised on NaN."""
+    robot, scene, dist, _ = arm2
+    p = type("P", (), {"robot": robot, "scene": scene, "start": [2.0, 0.3]})()
+    _assert_never_free(p, dist, arm2_maps)
+
+
+def test_nonfinite_inputs_are_never_free_with_bounded_joints(three_link_maps):
+    p, dist, maps = three_link_maps
+    _assert_never_free(p, dist, maps)
+
+
+def test_huge_continuous_values_are_not_looked_up_at_a_wrong_angle(arm2, arm2_maps):
+    """BUG (fixed): wrapping x into [-pi, pi) reduces modulo fl(2 pi); at |x| ~ 1e15 rad the
+    result is ~0.04 rad off the angle forward kinematics evaluates, so colliding configurations
+    were reported FREE by grid, tree and covering (hundreds in 20000 samples)."""
+    robot, scene, dist, _ = arm2
+    rng = np.random.default_rng(4)
+    Q = np.stack([rng.uniform(1e14, 1e16, 4000), rng.uniform(-math.pi, math.pi, 4000)], axis=1)
+    colliding = Q[dist.distance_batch(Q) <= 0]
+    assert colliding.shape[0] > 100
+    for m in arm2_maps:
+        assert not np.any(m.labels(colliding) == FREE), type(m).__name__
+        assert not any(m.is_free_inner(q) for q in colliding[:300]), type(m).__name__
+    # Up to robot.WRAP_LIMIT, the wrapped value is the angle (checked against cos/sin).
+    from cspace_ompl.robot import WRAP_LIMIT
+    X = np.linspace(-WRAP_LIMIT, WRAP_LIMIT, 10001)
+    W = robot.wrap(np.stack([X, X], axis=1))[:, 0]
+    assert np.max(angle_gap(W, np.arctan2(np.sin(X), np.cos(X)))) < 1e-13
+
+
+def test_far_continuous_end_does_not_stand_in_for_the_segment_end():
+    """BUG (fixed): certify_segment queried qb as given but certified qa + t * difference(qa, qb);
+    for qb ~ 1e15 rad the wrapped difference ends 0.155 rad away from qb's true angle, inside
+    the obstacle, while D(qb) was large: the segment was certified although its end collides.
+    The floating-point slack now grows with |qb| too (proof step 4)."""
+    from cspace_ompl.planning import verify
+
+    p = load_problem("configs/problems/seed_2r.yaml")
+    dist = ExactDistance(p.robot, p.scene, "planar")
+    bound = DisplacementBound.build(p.robot, dist.pairs, "link")
+    qa, qb = np.array([-1.0, 0.0]), np.array([1204030000000020.0, 0.0])
+    assert dense_min_distance(dist, qa, qb) < 0  # the segment as certify_segment defines it
+    assert dist.distance(qb) > 0.09  # its end "qb" as queried is far from the obstacle
+    assert not certify_segment(dist, bound, qa, qb).certified
+    assert not verify(p, np.stack([qa, qb]), distance=dist).certified
+

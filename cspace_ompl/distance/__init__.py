@@ -90,11 +90,14 @@ class ExactDistance:
 
     def in_collision_batch(self, Q: np.ndarray) -> np.ndarray:
         """Collision verdicts (m,): True when some pair is at distance <= 0 (touching counts;
-        a backend's collision-only fast path may differ on exact contact, a set of measure zero)."""
+        a backend's collision-only fast path may differ on exact contact, a set of measure zero).
+        A configuration with a non-finite coordinate, or whose distance is NaN, counts as in
+        collision: nothing proves it free."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        finite = np.all(np.isfinite(Q), axis=1)
         fast = getattr(self.backend, "collision_batch", None)
-        if fast is not None:
-            return fast(Q)
-        return self.distance_batch(Q) <= 0.0
+        verdict = fast(Q) if fast is not None else ~(self.distance_batch(Q) > 0.0)
+        return np.asarray(verdict, dtype=bool) | ~finite
 
     def link_distances_batch(self, Q: np.ndarray) -> np.ndarray:
         """Per robot geometry: minimum signed distance [m] over the pairs it takes part in, (m, G)."""
@@ -111,7 +114,9 @@ class ExactDistance:
         return float(self.distance_batch(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
 
     def in_collision(self, q: np.ndarray) -> bool:
-        return self.distance(q) <= 0.0
+        """True when q is at distance <= 0, has a non-finite coordinate or a NaN distance."""
+        q = np.asarray(q, dtype=np.float64)
+        return not (bool(np.all(np.isfinite(q))) and self.distance(q) > 0.0)
 
     def link_distances(self, q: np.ndarray) -> np.ndarray:
         return self.link_distances_batch(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]

@@ -74,6 +74,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ConfigError, MapFileError, MapMismatch
+from ..robot import WRAP_LIMIT
 from .cells import CertifiedMap, Certifier, Label, VolumeFractions
 from .tree import _CLIP_SLACK, _need, check_identity, clip_to_box, map_identity, segment_pieces
 
@@ -555,6 +556,8 @@ class SampleCovering(CertifiedMap):
         x = np.array(q, dtype=np.float64).reshape(-1)
         if x.shape[0] != self.n:
             raise ConfigError("<argument>", "q", f"expected {self.n} joint values, got {x.shape[0]}")
+        if not self.robot.wrappable(x):
+            return None  # NaN / inf, or a continuous value too large to wrap exactly: UNKNOWN
         if self._any_wrap:
             w = self._wraps
             x[w] = (x[w] + math.pi) % TWO_PI - math.pi
@@ -629,8 +632,10 @@ class SampleCovering(CertifiedMap):
         if self.refining:
             return np.array([int(self.query_or_add(q)) for q in Q], dtype=np.uint8)
         out = np.zeros(Q.shape[0], dtype=np.uint8)
-        X = self.robot.wrap(Q) if self._any_wrap else Q
-        inside = np.flatnonzero(np.all((X >= self.lower) & (X <= self.upper), axis=1))
+        with np.errstate(invalid="ignore"):
+            X = self.robot.wrap(Q) if self._any_wrap else Q
+        inside = np.flatnonzero(self.robot.wrappable(Q)
+                                & np.all((X >= self.lower) & (X <= self.upper), axis=1))
         ids = self._find_batch(X[inside])
         hit = ids >= 0
         out[inside[hit]] = self._lab[ids[hit]]
@@ -732,6 +737,8 @@ class SampleCovering(CertifiedMap):
         comes that close to an obstacle: the radii would shrink without end).
         """
         added = 0
+        if not (self.robot.wrappable(qa) and self.robot.wrappable(qb)):
+            return False  # a non-finite or unwrappable end: nothing to vouch for
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
             if lo_t > t0 + _CLIP_SLACK or hi_t < t1 - _CLIP_SLACK:
@@ -765,7 +772,10 @@ class SampleCovering(CertifiedMap):
     def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
         """True unless the segment enters an OCCUPIED ball (exact: the minimum over the segment
         of the metric distance to each nearby ball's centre copies is a convex piecewise-linear
-        (L1) or quadratic (L2) minimisation, solved at its kinks / vertex)."""
+        (L1) or quadratic (L2) minimisation, solved at its kinks / vertex). A non-finite or
+        unwrappable end: False."""
+        if not (self.robot.wrappable(qa) and self.robot.wrappable(qb)):
+            return False
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
             if lo_t > hi_t:

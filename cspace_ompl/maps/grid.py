@@ -55,6 +55,7 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 
 from ..errors import ConfigError, MapFileError, MapMismatch
+from ..robot import WRAP_LIMIT
 from .cells import Certifier, CertifiedMap, Label, VolumeFractions
 
 logger = logging.getLogger(__name__)
@@ -248,10 +249,13 @@ class UniformGrid(CertifiedMap):
             extra: row -> every covering cell (primary included) for the rare rows within NEAR of
                 a face; rows not in it are covered by ``primary`` alone.
         """
-        Q = self.robot.wrap(np.asarray(Q, dtype=np.float64).reshape(-1, self.n))
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        usable = self.robot.wrappable(Q)  # finite, continuous joints within WRAP_LIMIT
+        with np.errstate(invalid="ignore"):
+            Q = self.robot.wrap(Q)
         t = (Q - self.lower) / self.h
         N = self.resolution
-        inside = np.all((t >= -self.near) & (t <= N + self.near), axis=1)
+        inside = usable & np.all((t >= -self.near) & (t <= N + self.near), axis=1)
         with np.errstate(invalid="ignore"):
             tf = np.floor(np.where(np.isfinite(t), t, 0.0))
         k = tf.astype(np.int64)
@@ -330,22 +334,27 @@ class UniformGrid(CertifiedMap):
     def _compile_scalar(self):
         """Build the unrolled scalar lookup (see :meth:`label_of`).
 
-        Per joint: wrap (continuous joints), ``t = (x - a) / h``; outside [-NEAR, N + NEAR] (or
-        NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the general lookup with the
+        Per joint: the value as a Python float (a numpy float32 would otherwise make the
+        arithmetic float32, which misplaces q by up to ~1e-5 cells); continuous joints: outside
+        +-WRAP_LIMIT (or NaN) -> UNKNOWN, then wrap; ``t = (x - a) / h``; outside
+        [-NEAR, N + NEAR] (or NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the general lookup with the
         boundary rule. Otherwise ``0 <= k < N`` holds (t in [N, N + NEAR] or [-NEAR, 0) is within
         NEAR of a face), so no clamping is needed. The source contains only names; every value is
         passed as a default argument, never formatted into the text.
         """
         env: dict[str, object] = {"_lab": memoryview(self.labels_flat), "_slow": self._slow_label,
                                   "_floor": math.floor, "_near": self.near,
-                                  "_hi": 1.0 - self.near, "_PI": math.pi, "_TP": _TWO_PI}
+                                  "_hi": 1.0 - self.near, "_PI": math.pi, "_TP": _TWO_PI,
+                                  "_float": float, "_WL": WRAP_LIMIT}
         body = []
         for j, (wrap, a, h, N, stride) in enumerate(self._dims):
             env.update({f"_a{j}": a, f"_h{j}": h, f"_l{j}": -self.near, f"_u{j}": N + self.near,
                         f"_s{j}": stride})
-            body.append(f"    x = q[{j}]")
+            body.append(f"    x = _float(q[{j}])")
             if wrap:
-                body.append("    x = (x + _PI) % _TP - _PI")
+                body += ["    if not -_WL <= x <= _WL:",
+                         "        return 0",
+                         "    x = (x + _PI) % _TP - _PI"]
             body += [f"    t = (x - _a{j}) / _h{j}",
                      f"    if not (_l{j} <= t <= _u{j}):",
                      "        return 0",
@@ -383,12 +392,14 @@ class UniformGrid(CertifiedMap):
         return self.next_cell
 
     # ------------------------------------------------------------------ segments
-    def _segment_units(self, qa, qb) -> tuple[list[float], list[float]]:
+    def _segment_units(self, qa, qb) -> tuple[list[float], list[float]] | None:
         """Start and displacement of the segment qa -> qb in cell units, in plain Python.
 
         The same formulas as ``robot.wrap`` / ``robot.difference`` (continuous joints: start
         wrapped into [-pi, pi), displacement the short way round: the raw difference when it is
-        within [-pi, pi], as OMPL's SO2 interpolation, else wrapped into [-pi, pi)).
+        within [-pi, pi], as OMPL's SO2 interpolation, else wrapped into [-pi, pi)). None when an
+        end is not finite or a continuous coordinate exceeds +-WRAP_LIMIT (its wrap would not be
+        the angle forward kinematics sees): no walk can vouch for such a segment.
         """
         qa = qa.tolist() if isinstance(qa, np.ndarray) else list(qa)
         qb = qb.tolist() if isinstance(qb, np.ndarray) else list(qb)
@@ -398,8 +409,12 @@ class UniformGrid(CertifiedMap):
         pi = math.pi
         for x, y, (wrap, a, h, _N, _s) in zip(qa, qb, self._dims):
             x, y = float(x), float(y)
+            if not (math.isfinite(x) and math.isfinite(y)):
+                return None
             d = y - x
             if wrap:
+                if not (-WRAP_LIMIT <= x <= WRAP_LIMIT and -WRAP_LIMIT <= y <= WRAP_LIMIT):
+                    return None
                 if not -pi <= d <= pi:
                     d = (d + pi) % _TWO_PI - pi
                 x = (x + pi) % _TWO_PI - pi
@@ -582,7 +597,10 @@ class UniformGrid(CertifiedMap):
         Continuous joints go the short way round (``robot.difference``); no sampling: the walk
         visits every cell the segment passes through (module docstring for edges and corners).
         """
-        t0, dt = self._segment_units(qa, qb)
+        units = self._segment_units(qa, qb)
+        if units is None:
+            return False  # a non-finite or unwrappable end: nothing is certified
+        t0, dt = units
         t1 = [x + v for x, v in zip(t0, dt)]
         if not (self._inside(t0) and self._inside(t1)):
             return False  # the box is convex on non-wrapping joints: part of it is outside
@@ -597,8 +615,11 @@ class UniformGrid(CertifiedMap):
 
     def segment_in_outer(self, qa, qb) -> bool:
         """True when no point of the segment qa -> qb lies in an OCCUPIED cell (outside the box
-        there are no cells, hence no OCCUPIED ones)."""
-        t0, dt = self._segment_units(qa, qb)
+        there are no cells, hence no OCCUPIED ones). A non-finite or unwrappable end: False."""
+        units = self._segment_units(qa, qb)
+        if units is None:
+            return False
+        t0, dt = units
         rng = self._clip(t0, dt)
         if rng is None:
             return True
@@ -621,7 +642,10 @@ class UniformGrid(CertifiedMap):
         ``vectorised`` picks the numpy walk (True) or the scalar one (False); default: numpy for
         segments crossing more than LONG_SEGMENT faces, as the segment tests do.
         """
-        t0, dt = self._segment_units(qa, qb)
+        units = self._segment_units(qa, qb)
+        if units is None:
+            raise ValueError("segment ends must be finite (continuous joints within WRAP_LIMIT)")
+        t0, dt = units
         if vectorised is None:
             vectorised = sum(abs(v) for v in dt) > LONG_SEGMENT
         if vectorised:

@@ -62,6 +62,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ConfigError, MapFileError, MapMismatch
+from ..robot import WRAP_LIMIT
 from .cells import CertifiedMap, Certifier, Label, VolumeFractions
 
 log = logging.getLogger(__name__)
@@ -524,6 +525,8 @@ class CellTree(CertifiedMap):
         if len(x) != self.n:
             raise ConfigError("<argument>", "q", f"expected {self.n} joint values, got {len(x)}")
         for j in self._wrap_idx:
+            if not -WRAP_LIMIT <= x[j] <= WRAP_LIMIT:
+                return None  # NaN, or too large to wrap exactly (robot.WRAP_LIMIT): UNKNOWN
             x[j] = _wrap_scalar(x[j])
         lo, hi = self._lower_l, self._upper_l
         for j in range(self.n):
@@ -558,9 +561,11 @@ class CellTree(CertifiedMap):
 
     def _prep_batch(self, Q) -> tuple[np.ndarray, np.ndarray]:
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
+        usable = self.robot.wrappable(Q)  # finite, continuous joints within WRAP_LIMIT
         if self._wraps.any():
-            Q = self.robot.wrap(Q)
-        inside = np.all((Q >= self.lower) & (Q <= self.upper), axis=1)
+            with np.errstate(invalid="ignore"):
+                Q = self.robot.wrap(Q)
+        inside = usable & np.all((Q >= self.lower) & (Q <= self.upper), axis=1)
         return Q, inside
 
     def _locate_batch(self, X: np.ndarray) -> np.ndarray:
@@ -649,6 +654,8 @@ class CellTree(CertifiedMap):
         """
         refine = self.refining
         skip = self._wraps
+        if not (self.robot.wrappable(qa) and self.robot.wrappable(qb)):
+            return False  # a non-finite or unwrappable end: nothing to vouch for
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, skip)
             if lo_t > hi_t:

@@ -30,7 +30,7 @@ from ompl import base as ob
 
 from ..distance import ExactDistance
 from ..errors import PlanningError
-from ..robot import Robot
+from ..robot import WRAP_LIMIT, Robot
 from .spaces import make_converters
 
 APPROXIMATIONS = ("inner", "outer", "exact")
@@ -50,6 +50,8 @@ def grid_lookup(grid: Any) -> Callable[[Sequence[float]], int] | None:
     which rounding in this index computation can err. Near a face the grid's own ``label_of``
     may also consult the neighbour (more FREE answers, never a wrong one); this lookup does not,
     which only costs completeness on a measure-zero set.
+    Coordinates are read as Python floats (float32 arithmetic would misplace q by up to ~1e-5
+    cells); NaN, infinities and continuous values beyond +-WRAP_LIMIT (robot.py) are UNKNOWN.
     Incomplete grids (still UNKNOWN cells to build) get no fast path.
     """
     if getattr(grid, "kind", None) != "grid" or not getattr(grid, "complete", False):
@@ -70,6 +72,7 @@ def grid_lookup(grid: Any) -> Callable[[Sequence[float]], int] | None:
     inv_h = [shape[j] / (upper[j] - lower[j]) for j in range(n)]
     strides = [int(np.prod(shape[j + 1:])) for j in range(n)]
     two_pi = 2 * math.pi
+    wl = WRAP_LIMIT
     if n == 2:
         lo0, lo1 = lower
         hi0, hi1 = upper
@@ -79,23 +82,25 @@ def grid_lookup(grid: Any) -> Callable[[Sequence[float]], int] | None:
         s0 = strides[0]
 
         def lookup2(q: Sequence[float]) -> int:
-            x, y = q[0], q[1]
+            x, y = float(q[0]), float(q[1])
             if w0:
+                if not -wl <= x <= wl:  # also NaN
+                    return 0
                 x = (x - lo0) % two_pi + lo0
+            elif not lo0 <= x <= hi0:
+                return 0
             if w1:
+                if not -wl <= y <= wl:
+                    return 0
                 y = (y - lo1) % two_pi + lo1
+            elif not lo1 <= y <= hi1:
+                return 0
             i = int((x - lo0) * ih0)
             k = int((y - lo1) * ih1)
             if i >= n0:
-                if x > hi0:
-                    return 0
                 i = n0 - 1
             if k >= n1:
-                if y > hi1:
-                    return 0
                 k = n1 - 1
-            if x < lo0 or y < lo1:
-                return 0
             return flat[i * s0 + k]
 
         return lookup2
@@ -103,10 +108,12 @@ def grid_lookup(grid: Any) -> Callable[[Sequence[float]], int] | None:
     def lookup(q: Sequence[float]) -> int:
         idx = 0
         for j in range(n):
-            x = q[j]
+            x = float(q[j])
             if wraps[j]:
+                if not -wl <= x <= wl:  # also NaN
+                    return 0
                 x = (x - lower[j]) % two_pi + lower[j]
-            if x < lower[j] or x > upper[j]:
+            if not lower[j] <= x <= upper[j]:
                 return 0
             i = int((x - lower[j]) * inv_h[j])
             if i >= shape[j]:
@@ -285,11 +292,15 @@ def _grid2_checker(si: "ob.SpaceInformation", grid: Any, approx: str) -> _Checke
     want_free = approx == "inner"
     counter = [0]
 
+    wl = WRAP_LIMIT
     if so2:
         def is_valid(self, state) -> bool:
             counter[0] += 1
-            x = (state[0].value - lo0) % two_pi
-            y = (state[1].value - lo1) % two_pi
+            x, y = state[0].value, state[1].value
+            if not (-wl <= x <= wl and -wl <= y <= wl):  # NaN or unwrappable: UNKNOWN
+                return not want_free
+            x = (x - lo0) % two_pi
+            y = (y - lo1) % two_pi
             i = int(x * ih0)
             k = int(y * ih1)
             if i >= n0:
@@ -303,8 +314,8 @@ def _grid2_checker(si: "ob.SpaceInformation", grid: Any, approx: str) -> _Checke
             counter[0] += 1
             x = state[0] - lo0
             y = state[1] - lo1
-            if x < 0.0 or y < 0.0 or x > hi0 - lo0 or y > hi1 - lo1:
-                return not want_free  # outside the box: UNKNOWN
+            if not (0.0 <= x <= hi0 - lo0 and 0.0 <= y <= hi1 - lo1):
+                return not want_free  # outside the box (or NaN): UNKNOWN
             i = int(x * ih0)
             k = int(y * ih1)
             if i >= n0:
