@@ -20,7 +20,7 @@ half-widths delta (delta_j >= 0); a *segment* is the straight line from q_a to q
    the chain of joints from j down to k (Pinocchio ``supports``): the vector from a point o_j on
    the axis (the joint frame's origin) to p is the sum of the hops t_{m_1}, ..., t_{m_r} (joint
    placement translations, rotated by whatever the intermediate joints do; each has a fixed
-   length), the travel s_m of prismatic joints in the chain (|s_m| <= max(|lower|, |upper|)), and
+   length), the travel s_m of prismatic joints in the chain (|s_m| <= travel_m, below), and
    finally t_g + R_g x (the geometry placement and the point in the geometry frame).
    dist(p, axis_j) = |P_j (p - o_j)| with P_j the projection orthogonal to the axis; P_j is a
    seminorm, so the triangle inequality splits the sum. The first vector (t_{m_1}, or t_g when
@@ -29,7 +29,13 @@ half-widths delta (delta_j >= 0); a *segment* is the straight line from q_a to q
        R[g, j] = |P_j t_first| + sum_{later hops} |t_m| + sum_{prismatic m in chain} travel_m
                  + |t_g| (when j != k) + r_g,
    where r_g = sup_{x in g} |x| is the body's bounding radius about its own frame origin
-   (:func:`bounding_radius`). For the seed's 2R arm (segments of length l1, l2) this gives
+   (:func:`bounding_radius`). For a planning prismatic joint m, travel_m = max(|lower|, |upper|)
+   + 1e-6 (upper - lower) + 1e-12: the bound holds for positions up to that margin beyond the
+   limits, which covers the grid's inflated boundary cells and lookups (grid.py: at most
+   5e-7 (upper - lower) beyond) and the 1e-12 that configuration checks allow; beyond it the
+   radius can be exceeded (a slider pulled out along a spinning link), so nothing may certify
+   configurations farther out (segment.py refuses them; the maps answer UNKNOWN there).
+   For the seed's 2R arm (segments of length l1, l2) this gives
    R[link1, 1] = l1, R[link2, 1] = l1 + l2, R[link2, 2] = l2: the per-joint constants of the
    errata (item 1).
 
@@ -144,7 +150,8 @@ def joint_radii(robot: Robot) -> np.ndarray:
 
 
 def _prismatic_travel(robot: Robot) -> dict[int, float]:
-    """Largest |position| [m] of every prismatic joint (planning: over its bounds; fixed: its value)."""
+    """Largest |position| [m] of every prismatic joint (planning: over its bounds widened by the
+    margin of the module docstring, item 1; fixed: its value)."""
     model = robot.model
     planning = {p.joint_id: p for p in robot.planning_joints}
     out: dict[int, float] = {}
@@ -154,7 +161,7 @@ def _prismatic_travel(robot: Robot) -> dict[int, float]:
         iq = model.idx_qs[jid]
         if jid in planning:
             p = planning[jid]
-            out[jid] = max(abs(p.lower), abs(p.upper))
+            out[jid] = max(abs(p.lower), abs(p.upper)) + 1e-6 * (p.upper - p.lower) + 1e-12
         else:
             out[jid] = abs(float(robot.q_fixed[iq]))
     return out

@@ -39,6 +39,10 @@ REASON_END = "end in collision"
 REASON_MIDPOINT = "collision at a bisection point"
 REASON_MIN_LENGTH = "uncertifiable below min_length"
 REASON_NONFINITE = "non-finite configuration"
+REASON_LIMITS = "outside the joint limits"
+
+#: Slack [rad or m] on the joint limits of the segment's ends, as in ``Robot.check_configuration``.
+_LIMIT_SLACK = 1e-12
 
 
 @dataclass(frozen=True)
@@ -51,8 +55,9 @@ class SegmentResult:
             None.
         queries: Exact distance queries spent (configurations evaluated; cache hits excluded).
         reason: ``"certified"``, ``"start in collision"``, ``"end in collision"``,
-            ``"collision at a bisection point"``, ``"uncertifiable below min_length"`` or
-            ``"non-finite configuration"`` (an end with a NaN or infinite coordinate).
+            ``"collision at a bisection point"``, ``"uncertifiable below min_length"``,
+            ``"non-finite configuration"`` (an end with a NaN or infinite coordinate) or
+            ``"outside the joint limits"`` (an end beyond a bounded joint's limits).
         t: Segment parameter in [0, 1] of ``collision_at`` (or of the uncertifiable piece), or None.
     """
 
@@ -134,6 +139,12 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     Soundness (certified => every configuration of the segment is collision-free, however thin the
     obstacles are).
 
+    0. Only segments between configurations within the joint limits (+1e-12, the slack of
+       ``Robot.check_configuration``) on bounded joints are considered: the joint radii of
+       prismatic joints' travel hold there (bounds.py, item 1; beyond the limits a prismatic joint
+       below a revolute one moves the body farther from that axis than the radius allows), and
+       every such segment is finite. Ends with a NaN or infinite coordinate are refused too.
+
     1. Bisection partitions [0, 1] into pieces [t_k, t_{k+1}] whose ends are exactly the evaluated
        parameters; certified = every piece of the final partition is certified. So it suffices to
        show that a certified piece is free.
@@ -184,6 +195,13 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     # to rounding elsewhere); querying it as given lets consecutive segments share cache entries.
     if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(q_end))):
         return SegmentResult(False, None, 0, REASON_NONFINITE, None)  # and no endless bisection
+    # Step 0: the joint radii hold inside the limits (prismatic travel, bounds.py item 1), and a
+    # bounded segment keeps the bisection finite (step 5).
+    bounded = ~robot.wraps
+    lo, hi = robot.lower - _LIMIT_SLACK, robot.upper + _LIMIT_SLACK
+    for q in (qa, q_end):
+        if np.any(bounded & ((q < lo) | (q > hi))):
+            return SegmentResult(False, None, 0, REASON_LIMITS, None)
     dq = robot.difference(qa, q_end)
     slack = 2 * _FP_SLACK * (np.abs(qa) + np.abs(q_end) + np.abs(dq))  # step 4
     abs_dq = np.abs(dq)
@@ -340,6 +358,7 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["DiscreteResult", "DistanceCache", "REASON_CERTIFIED", "REASON_END", "REASON_MIDPOINT",
-           "REASON_MIN_LENGTH", "REASON_NONFINITE", "REASON_START", "SegmentResult", "certify_segment",
-           "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric"]
+__all__ = ["DiscreteResult", "DistanceCache", "REASON_CERTIFIED", "REASON_END", "REASON_LIMITS",
+           "REASON_MIDPOINT", "REASON_MIN_LENGTH", "REASON_NONFINITE", "REASON_START",
+           "SegmentResult", "certify_segment", "discrete_segment_check", "discrete_steps",
+           "ompl_max_extent", "ompl_metric"]

@@ -276,3 +276,50 @@ def test_far_continuous_end_does_not_stand_in_for_the_segment_end():
     assert not certify_segment(dist, bound, qa, qb).certified
     assert not verify(p, np.stack([qa, qb]), distance=dist).certified
 
+
+# ============================================================================ bug: prismatic travel
+SLIDER_URDF = """<?xml version="1.0"?>
+<robot name="slider">
+  <link name="base"/>
+  <link name="arm"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <link name="slider"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <collision><origin xyz="0 0 0"/><geometry><sphere radius="0.05"/></geometry></collision>
+  </link>
+  <joint name="spin" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="1" velocity="1"/></joint>
+  <joint name="slide" type="prismatic"><parent link="arm"/><child link="slider"/>
+    <axis xyz="1 0 0"/><limit lower="0.0" upper="0.5" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+def test_prismatic_slider_beyond_its_limits_is_not_certified(tmp_path):
+    """BUG (fixed): the radius of a revolute joint bounds a prismatic joint below it by its
+    travel max(|lower|, |upper|), valid only within the limits; certify_segment (and verify) took
+    any configuration, so a slider pulled out to 1.5 m (limit 0.5 m) swept through an obstacle
+    1.5 m from the axis in a certified motion. Ends beyond the limits are now refused."""
+    from cspace_ompl.planning import verify
+    from cspace_ompl.segment import REASON_LIMITS
+
+    path = tmp_path / "slider.urdf"
+    path.write_text(SLIDER_URDF)
+    robot = load_robot(str(path))
+    scene = Scene((Obstacle("ball", "sphere", (0.05,), (1.5 * math.cos(0.5), 1.5 * math.sin(0.5), 0.0)),))
+    dist = ExactDistance(robot, scene, "coal")
+    bound = DisplacementBound.build(robot, dist.pairs, "link")
+    qa, qb = np.array([0.0, 1.5]), np.array([1.0, 1.5])
+    assert dense_min_distance(dist, qa, qb) < 0
+    res = certify_segment(dist, bound, qa, qb)
+    assert not res.certified and res.reason == REASON_LIMITS
+    prob = type("P", (), {"robot": robot, "scene": scene})()
+    assert not verify(prob, np.stack([qa, qb]), distance=dist).certified
+    # Within the limits the bound holds (finite differences of the exact distance) and a free
+    # swing is certified.
+    assert certify_segment(dist, bound, np.array([0.0, 0.5]), np.array([1.0, 0.5])).certified
+    rng = np.random.default_rng(8)
+    A = rng.uniform(robot.lower, robot.upper, (500, 2))
+    Bq = np.clip(A + rng.normal(size=(500, 2)) * 0.3, robot.lower, robot.upper)
+    dD = np.abs(dist.distance_batch(Bq) - dist.distance_batch(A))
+    assert np.all(dD <= bound.pair_bounds(np.abs(Bq - A))[:, 0] + 2 * dist.tolerance)
