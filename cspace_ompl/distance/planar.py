@@ -81,6 +81,7 @@ __all__ = [
     "capsule_box_signed_distance",
     "capsule_capsule_signed_distance",
     "capsule_disk_signed_distance",
+    "planar_model_error",
     "planar_obstacle",
     "scalar_segment_box_sd",
 ]
@@ -331,6 +332,35 @@ def planar_obstacle(o: Obstacle, source: str = "<scene>") -> PlanarObstacle:
     return PlanarObstacle(kind, (x, y), half, yaw, min(max(z_lo, -z_hi), 0.0))
 
 
+def planar_model_error(o: Obstacle) -> float:
+    """Bound [m] on the error of the planar model of an accepted obstacle (0 for a flat one).
+
+    :func:`planar_obstacle` accepts small out-of-plane tilts and z offsets and ignores them. The
+    obstacle is O = c + R(K) (K its solid in the local frame), the model O' = c + R'(K) with R'
+    the rotation by the yaw 2 atan2(qz, qw) alone. R'^-1 R is a rotation by an angle phi with
+    cos(phi / 2) = |(qz, qw)| (the 4-D dot product of the two unit quaternions), i.e.
+    sin(phi / 2) = s = |(qx, qy)|, and |R p - R' p| = |(R'^-1 R - I) p| <= 2 s |p|: every point of
+    O is within 2 s |p|max of a point of O' and conversely, which changes separation distances by
+    at most that and penetration depths too (the support-function argument of bounds.py, item 3).
+    |p|max is the half-diagonal of a box, sqrt(r^2 + h^2) for a cylinder. A z extent that misses
+    the plane by up to ``Z_TOLERANCE`` (z_lo > 0 or z_hi < 0) is modelled as touching it (error
+    max(z_lo, -z_hi, 0)); a sphere off the plane by |z| as a disk (error <= |z|). At the tolerances
+    accepted the bound reaches 2e-8 m (a 20 m tall box tilted by quat x = 1e-9 with its centre
+    10 m off the plane), 20x the backend's rounding allowance, so it is added to the tolerance.
+    """
+    x, y, z = (float(v) for v in o.position)
+    if o.kind == SPHERE:
+        return abs(z)
+    s = math.hypot(float(o.quat[0]), float(o.quat[1]))
+    if o.kind == BOX:
+        hz = 0.5 * float(o.size[2])
+        reach = 0.5 * math.sqrt(sum(float(v) * float(v) for v in o.size))
+    else:
+        hz = 0.5 * float(o.size[1])
+        reach = math.hypot(float(o.size[0]), hz)
+    return 2.0 * s * reach + max(z - hz, -(z + hz), 0.0)
+
+
 # ====================================================================== scalar reference
 def _scalar_point_box(px: float, py: float, hx: float, hy: float) -> float:
     qx, qy = abs(px) - hx, abs(py) - hy
@@ -385,8 +415,9 @@ class PlanarBackend(DistanceBackend):
 
     Pairs follow :func:`cspace_ompl.distance.base.build_pairs`: link-major robot-obstacle pairs,
     then self-collision pairs (capsule-capsule). ``tolerance`` = 1e-9 m bounds the rounding error
-    (about 1e-15 m relative to the workspace size) plus the 1e-9 slack accepted on an obstacle's
-    flatness. Safe to call from several threads at once (scratch buffers are per thread).
+    (about 1e-15 m relative to the workspace size), plus, for a scene with obstacles accepted
+    slightly out of the plane, the largest :func:`planar_model_error` (was: assumed within the
+    1e-9, which a tilted obstacle off the plane exceeds 20-fold). Safe to call from several threads at once (scratch buffers are per thread).
 
     Raises:
         ConfigError: The robot is not planar, or an obstacle is not representable in 2-D.
@@ -406,6 +437,8 @@ class PlanarBackend(DistanceBackend):
         self.kind = spec.kind
         self.radius = float(spec.radius)
         self.obstacles = tuple(planar_obstacle(o, source) for o in scene.obstacles)
+        self.tolerance = PlanarBackend.tolerance + max(
+            (planar_model_error(o) for o in scene.obstacles), default=0.0)
         model = robot.model
         geoms = robot.geom_model.geometryObjects
         if spec.kind == "arm":
