@@ -345,3 +345,327 @@ def test_planar_tolerance_covers_accepted_out_of_plane_tilts():
         assert np.max(np.abs(Dp - Dc)[sep]) <= pl.tolerance, (zc, pl.tolerance)
     flat = Scene((planar_box("b", 0.9, 1.2, 0.3, 0.7),), planar=True)
     assert ExactDistance(robot, flat, "planar").tolerance == 1e-9  # flat scenes: unchanged
+
+
+# ============================================================================ map files
+def test_map_files_refuse_other_robots_selections_and_fixed_values(tmp_path):
+    """Adversarial: every change that alters a certificate is refused at load (limits,
+    thickness, self-collision, joint order, fixed joint values, scene, obstacle order)."""
+    from cspace_ompl.errors import MapMismatch
+    from cspace_ompl.maps.io import load_map, provenance_for, save_map
+
+    base = "type: planar_arm\nlinks: [0.8, 0.6, 0.4]\nradius: 0.02\n"
+    variants = {"base": base, "limits": base + "limits: [[-3, 3], [-3, 3], [-3, 3.1]]\n",
+                "thick": base.replace("0.02", "0.03"), "self": base + "self_collision: true\n"}
+    robots = {}
+    for k, text in variants.items():
+        (tmp_path / f"{k}.yaml").write_text(text)
+        robots[k] = load_robot(str(tmp_path / f"{k}.yaml"))
+    scene = Scene((planar_box("a", 0.9, 1.2, 0.3, 0.7), planar_box("b", -0.3, 0.1, 0.9, 1.3)), planar=True)
+    dist = ExactDistance(robots["base"], scene, "planar")
+    for kind, m in (("grid", UniformGrid.build(certifier(dist), 6)),
+                    ("tree", CellTree.start(certifier(dist), r_min=0.5).build()),
+                    ("samples", SampleCovering.start(certifier(dist), samples=64).build())):
+        path = save_map(m, tmp_path / f"{kind}.npz",
+                        provenance_for(robots["base"], scene, kind, {}, "link", "planar"))
+        load_map(path, robot=robots["base"], scene=scene)  # the right robot loads
+        for k in ("limits", "thick", "self"):
+            with pytest.raises(MapMismatch):
+                load_map(path, robot=robots[k], scene=scene)
+        with pytest.raises(MapMismatch):
+            load_map(path, robot=robots["base"], scene=Scene(scene.obstacles[::-1], planar=True))
+        with pytest.raises(MapMismatch):
+            load_map(path, robot=load_robot(str(tmp_path / "base.yaml"), joints=["joint2", "joint1", "joint3"]),
+                     scene=scene)
+        with pytest.raises(MapMismatch):
+            load_map(path, robot=load_robot(str(tmp_path / "base.yaml"), joints=["joint1", "joint2"],
+                                            fixed={"joint3": 0.5}), scene=scene)
+    # Same planning joints, another fixed value of a held joint.
+    two = load_robot(str(tmp_path / "base.yaml"), joints=["joint1", "joint2"], fixed={"joint3": 0.5})
+    d2 = ExactDistance(two, scene, "planar")
+    path = save_map(UniformGrid.build(certifier(d2), 8), tmp_path / "two.npz",
+                    provenance_for(two, scene, "grid", {}, "link", "planar"))
+    with pytest.raises(MapMismatch):
+        load_map(path, robot=load_robot(str(tmp_path / "base.yaml"), joints=["joint1", "joint2"],
+                                        fixed={"joint3": 0.6}), scene=scene)
+
+
+# ============================================================================ no bug found: kept
+def _face_points(grid: UniformGrid, rng: np.random.Generator, m: int) -> np.ndarray:
+    """Cell faces and corners computed five ways, 0-3 ulps either side, mixed with random and
+    2 pi-shifted coordinates."""
+    n, lo, hi, N, h = grid.n, grid.lower, grid.upper, grid.resolution, grid.h
+    k = rng.integers(0, N + 1, (m, n)).astype(float)
+    way = rng.integers(0, 5, (m, n))
+    forms = [lo + k * h, k * h + lo, lo + k * ((hi - lo) / N), lo + (hi - lo) * (k / N),
+             hi - (N - k) * h]
+    A = np.choose(way, forms)
+    ulps = rng.integers(-3, 4, (m, n))
+    for u in range(1, 4):
+        A = np.where(ulps >= u, np.nextafter(A, np.inf), A)
+        A = np.where(ulps <= -u, np.nextafter(A, -np.inf), A)
+    A = np.where(rng.random((m, n)) < 0.3, rng.uniform(lo, hi, (m, n)), A)
+    shift = rng.integers(-2, 3, (m, n)) * 2 * math.pi
+    return np.where(grid.wraps & (rng.random((m, n)) < 0.2), A + shift, A)
+
+
+@pytest.mark.parametrize("prob,res", [("seed_2r", 64), ("disk_maze", 100), ("three_link", 12)])
+def test_fast_lookups_agree_with_labels_on_faces_and_corners(prob, res):
+    """(e) validity.grid_lookup, UniformGrid.label_of and the OMPL checkers against
+    UniformGrid.labels on adversarial points: label_of is identical; the fast path may only be
+    less FREE/OCCUPIED near faces (it ignores the neighbour rule), never more."""
+    p = load_problem(f"configs/problems/{prob}.yaml")
+    grid = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), res)
+    rng = np.random.default_rng(res)
+    Q = np.vstack([_face_points(grid, rng, 30000),
+                   rng.uniform(grid.lower - 0.01, grid.upper + 0.01, (10000, grid.n))])
+    truth = grid.labels(Q)
+    rows = Q.tolist()
+    assert np.array_equal([grid.label_of(q) for q in rows], truth)
+    fast = np.array([f(q) for f in (grid_lookup(grid),) for q in rows])
+    assert not np.any((fast == FREE) & (truth != FREE)) and not np.any((fast == OCC) & (truth != OCC))
+    assert np.mean(fast == truth) > 0.9
+    space = make_space(p.robot)
+    si = ob.SpaceInformation(space)
+    _, write = make_converters(p.robot)
+    state = space.allocState()
+    inner, outer = make_checker(si, "inner", cmap=grid), make_checker(si, "outer", cmap=grid)
+    in_box = np.all((Q >= grid.lower) & (Q <= grid.upper) | grid.wraps, axis=1)
+    for q, t in zip(np.array(rows)[in_box][:6000], truth[in_box][:6000]):
+        write(q.tolist(), state)
+        assert not (inner.isValid(state) and t != FREE) and not (not outer.isValid(state) and t != OCC)
+
+
+@pytest.mark.parametrize("prob,res,count", [("seed_2r", 16, 500), ("three_link", 8, 250)])
+def test_grid_walk_visits_every_cell_the_segment_meets(prob, res, count):
+    """Both walks (scalar and numpy) list a cell containing each of 400 points of the segment
+    (within 1e-9 cells), for random, face-aligned, corner-to-corner and short segments."""
+    p = load_problem(f"configs/problems/{prob}.yaml")
+    grid = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), res)
+    rng = np.random.default_rng(res)
+    lo, hi, h = grid.lower, grid.upper, grid.h
+    S = np.linspace(0.0, 1.0, 400)
+    for it in range(count):
+        qa, qb = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        mode = it % 4
+        if mode in (1, 3):
+            qa = lo + np.round((qa - lo) / h) * h
+        if mode == 1:
+            qb = lo + np.round((qb - lo) / h) * h
+        elif mode == 2:
+            qb = np.clip(qa + rng.normal(size=grid.n) * h * rng.uniform(0.1, 3), lo, hi)
+        elif mode == 3:
+            qb = np.clip(qa + h * rng.integers(-5, 6) * np.sign(rng.normal(size=grid.n)), lo, hi)
+        t0, dt = grid._segment_units(qa, qb)
+        main, extra = grid._walk_arrays(t0, dt)
+        for cells in ({f for f, _ in grid._walk(t0, dt)}, set(main.tolist()) | set(extra.tolist())):
+            T = np.asarray(t0)[None, :] + S[:, None] * np.asarray(dt)[None, :]
+            for t in T:
+                opts = []
+                for j in range(grid.n):
+                    N = int(grid.resolution[j])
+                    ks = {math.floor(t[j] - 1e-9), math.floor(t[j] + 1e-9)}
+                    opts.append({k % N if grid.wraps[j] else min(max(k, 0), N - 1) for k in ks})
+                assert any(int(np.dot(c, grid.strides)) in cells for c in itertools.product(*opts)), \
+                    (qa.tolist(), qb.tolist(), t.tolist())
+
+
+@pytest.fixture(scope="module")
+def thick3(tmp_path_factory):
+    """A 3-link arm with thick links (8 cm), self-collision on, limits narrower than +-pi, among
+    a 4 mm plate, a rotated block and a thin post."""
+    d = tmp_path_factory.mktemp("thick3")
+    (d / "thick3.yaml").write_text("type: planar_arm\nlinks: [0.8, 0.6, 0.5]\nradius: 0.08\n"
+                                   "self_collision: true\n"
+                                   "limits: [[-2.5, 2.0], [-3.0, 3.0], [-2.9, 2.9]]\n")
+    robot = load_robot(str(d / "thick3.yaml"))
+    scene = Scene((Obstacle("plate", "box", (0.004, 0.9, H), (1.0, 0.2, 0.0)),
+                   Obstacle("blk", "box", (0.5, 0.5, H), (-1.1, -0.9, 0.0),
+                            (0.0, 0.0, math.sin(math.pi / 8), math.cos(math.pi / 8))),
+                   Obstacle("post", "cylinder", (0.05, H), (0.3, 1.3, 0.0))), planar=True)
+    return robot, scene, ExactDistance(robot, scene, "planar"), ExactDistance(robot, scene, "coal")
+
+
+def test_thick_self_colliding_arm_grid_is_sound_at_its_margins(thick3):
+    """The certified cells closest to the obstacles (smallest margins) and a sample of OCCUPIED
+    cells, probed at their corners, 5e-7 cells beyond them (the inflated certificate) and at
+    random points, with the planar backend and with coal."""
+    robot, scene, planar, coal = thick3
+    assert robot.self_pairs == ((0, 2),)
+    grid = UniformGrid.build(certifier(planar), 20)
+    rng = np.random.default_rng(0)
+    for label in (FREE, OCC):
+        cells = np.flatnonzero(grid.labels_flat == label)
+        assert cells.size > 100
+        if label == FREE:
+            cells = cells[np.argsort(grid.margins[cells])[:600]]
+        else:
+            cells = rng.choice(cells, 400, replace=False)
+        lo, hi = grid.cell_bounds(cells)
+        over = (hi - lo) * 4.9e-7
+        P = [np.where(np.array(c, bool), hi + over, lo - over)
+             for c in itertools.product((0, 1), repeat=3)]
+        P += [lo + rng.random(lo.shape) * (hi - lo) for _ in range(4)]
+        P = np.clip(np.concatenate(P), robot.lower, robot.upper)
+        for oracle in (planar, coal):
+            d = oracle.distance_batch(P)
+            assert np.all(d > 0) if label == FREE else np.all(d < 0), (label, oracle.name)
+
+
+@pytest.mark.parametrize("kind", ["link", "joint", "global"])
+def test_displacement_bounds_hold_for_exact_pair_distances(thick3, kind):
+    """|D_p(q') - D_p(q)| <= B_p(|q' - q|) + 2 tol for every pair (self pairs included), signed
+    planar distances (exact depths too), random and single-joint moves of 1e-3 .. 0.5 of the
+    range; the worst ratio is close to 1 (the link bound is nearly tight), never above."""
+    robot, scene, planar, _ = thick3
+    b = DisplacementBound.build(robot, planar.pairs, kind)
+    rng = np.random.default_rng(1)
+    m = 20000
+    Q = rng.uniform(robot.lower, robot.upper, (m, robot.n))
+    dq = rng.normal(size=(m, robot.n)) * 10 ** rng.uniform(-3, -0.3, (m, 1)) * (robot.upper - robot.lower)
+    single = rng.random(m) < 0.3
+    dq[single] *= np.eye(robot.n)[rng.integers(0, robot.n, single.sum())]
+    Q2 = np.clip(Q + dq, robot.lower, robot.upper)
+    D1, D2 = planar.pair_distances_batch(Q), planar.pair_distances_batch(Q2)
+    B = b.pair_bounds(np.abs(Q2 - Q))
+    excess = np.abs(D2 - D1) - B - 2 * planar.tolerance
+    assert excess.max() <= 0.0, planar.pairs[int(np.argmax(excess.max(axis=0)))].name
+    ratio = np.abs(D2 - D1)[B > 1e-9] / B[B > 1e-9]
+    if kind == "link":
+        assert ratio.max() > 0.9  # the test has teeth: near-tight moves were found
+
+
+def test_certified_segments_past_a_4mm_plate_are_free(thick3):
+    """Random certified segments of the thick arm near a 4 mm plate: each certified segment is
+    collision-free at 1e-4 rad spacing (a discrete 1e-2 check would step over the plate)."""
+    robot, scene, planar, _ = thick3
+    bound = DisplacementBound.build(robot, planar.pairs, "link")
+    rng = np.random.default_rng(3)
+    starts = rng.uniform(robot.lower, robot.upper, (3000, robot.n))
+    starts = starts[planar.distance_batch(starts) > 0.01][:150]
+    n_cert = 0
+    for qa in starts:
+        qb = np.clip(qa + rng.normal(size=robot.n) * 0.6, robot.lower, robot.upper)
+        res = certify_segment(planar, bound, qa, qb)
+        if res.certified:
+            n_cert += 1
+            assert dense_min_distance(planar, qa, qb, step=1e-4) > 0, (qa.tolist(), qb.tolist())
+        elif res.collision_at is not None:
+            assert planar.distance(res.collision_at) <= 0
+    assert n_cert > 30
+
+
+@pytest.fixture(scope="module")
+def panda():
+    p = load_problem("configs/problems/panda_table_shelf.yaml")
+    return p, ExactDistance(p.robot, p.scene, "coal")
+
+
+def _ball_boundary_probes(cov: SampleCovering, rng, per_ball: int = 8):
+    """Points at 1 - 1e-9 of each certified ball's radius, along each axis and random directions."""
+    C, R, L, _ = cov.balls()
+    robot = cov.robot
+    w = cov.weights
+    pts, lab = [], []
+    for i in np.flatnonzero(L != UNK):
+        for k in range(per_ball):
+            if k < 2 * robot.n and k < per_ball // 2:
+                v = np.zeros(robot.n)
+                v[k % robot.n] = 1.0 if k < robot.n else -1.0
+            else:
+                v = rng.normal(size=robot.n)
+            v = v / (np.abs(v) @ w) if cov.metric == "l1" else v / (w[0] * np.linalg.norm(v))
+            x = C[i] + v * R[i] * (1 - 1e-9)
+            if np.all(x >= robot.lower) and np.all(x <= robot.upper):
+                pts.append(x)
+                lab.append(L[i])
+    return np.array(pts), np.array(lab)
+
+
+def test_panda_covering_balls_hold_up_to_their_boundaries(panda):
+    """A batched Panda covering (free balls, witness-certified occupied balls): probes at the
+    balls' boundaries, coal and (for the tightest ones) python-fcl agree with every label."""
+    p, coal = panda
+    cov = SampleCovering.start(certifier(coal), samples=500, seed=3).build()
+    P, lab = _ball_boundary_probes(cov, np.random.default_rng(0))
+    assert (lab == FREE).sum() > 500 and (lab == OCC).sum() > 200
+    d = coal.distance_batch(P)
+    assert np.all(d[lab == FREE] > 0) and np.all(d[lab == OCC] <= 0)
+    fcl = ExactDistance(p.robot, p.scene, "fcl")
+    tight = np.concatenate([np.flatnonzero(lab == FREE)[np.argsort(d[lab == FREE])[:120]],
+                            np.flatnonzero(lab == OCC)[np.argsort(-d[lab == OCC])[:120]]])
+    df = fcl.distance_batch(P[tight])
+    assert np.all(np.where(lab[tight] == FREE, df > 0, df <= 1e-6))
+
+
+def test_panda_lazy_maps_and_their_walks_are_sound(panda):
+    """query_or_add on random states and segment_in_inner on short segments (lazy covering, lazy
+    tree): FREE states collide nowhere, certified walks are collision-free at 1e-3 rad."""
+    p, coal = panda
+    robot = p.robot
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(robot.lower, robot.upper, (120, robot.n))
+    D = coal.distance_batch(Q)
+    for m in (SampleCovering.lazy(certifier(coal)), CellTree.lazy(certifier(coal), r_min=0.05)):
+        labs = np.array([int(m.query_or_add(q)) for q in Q])
+        assert not np.any((labs == FREE) & (D <= 0)) and not np.any((labs == OCC) & (D > 1e-6))
+        free = Q[labs == FREE]
+        n_in = 0
+        for k in range(25):
+            a = np.asarray(p.start, dtype=float) if k % 2 else free[k % len(free)]
+            b = np.clip(a + rng.normal(size=robot.n) * 0.15, robot.lower, robot.upper)
+            if m.segment_in_inner(a, b):
+                n_in += 1
+                assert dense_min_distance(coal, a, b) > 0, type(m).__name__
+        assert n_in > 5
+
+
+def test_panda_slice_witness_occupied_cells_collide_everywhere():
+    """Joints 2 and 4 of the Panda over a table, a capsule post and a ball: OCCUPIED cells come
+    only from closed-form witness depths; corners beyond the inflated box and random points of
+    every certified cell agree with coal, a sample also with python-fcl."""
+    fixed = {"panda_joint1": 0.0, "panda_joint3": 0.0, "panda_joint5": 0.0, "panda_joint6": 1.6,
+             "panda_joint7": 0.8}
+    robot = load_robot("panda_collision", joints=["panda_joint2", "panda_joint4"], fixed=fixed)
+    scene = Scene((Obstacle("table", "box", (0.8, 1.2, 0.1), (0.65, 0.0, 0.15)),
+                   Obstacle("post", "capsule", (0.06, 0.8), (0.45, 0.0, 0.5)),
+                   Obstacle("ball", "sphere", (0.12,), (0.3, 0.0, 0.85))))
+    coal = ExactDistance(robot, scene, "coal")
+    grid = UniformGrid.build(certifier(coal), 32)
+    fcl = ExactDistance(robot, scene, "fcl")
+    rng = np.random.default_rng(1)
+    for label in (FREE, OCC):
+        cells = np.flatnonzero(grid.labels_flat == label)
+        assert cells.size > 50
+        lo, hi = grid.cell_bounds(cells)
+        over = (hi - lo) * 4.9e-7
+        P = [np.where(np.array(c, bool), hi + over, lo - over) for c in itertools.product((0, 1), repeat=2)]
+        P += [lo + rng.random(lo.shape) * (hi - lo) for _ in range(3)]
+        P = np.clip(np.concatenate(P), robot.lower, robot.upper)
+        d = coal.distance_batch(P)
+        assert np.all(d > 0) if label == FREE else np.all(d <= 0)
+        sel = rng.choice(P.shape[0], 300, replace=False)
+        df = fcl.distance_batch(P[sel])
+        assert np.all(df > 0) if label == FREE else np.all(df <= 1e-6)
+
+
+def test_plans_across_the_seam_are_collision_free_for_every_map_kind(tmp_path, monkeypatch):
+    """(c) plan(approx="inner") on the 2R torus (paths swing through +-pi) with a grid, a lazy
+    tree and a lazy covering, three planners, with and without simplification: every returned
+    path is collision-free at 1e-3 rad with the exact planar backend."""
+    from cspace_ompl.planning import plan
+
+    monkeypatch.setenv("CSPACE_OMPL_CACHE", str(tmp_path))
+    p = load_problem("configs/problems/seed_2r.yaml")
+    oracle = ExactDistance(p.robot, p.scene, "planar")
+    crossed = 0
+    for method in ("grid", "tree", "samples"):
+        for planner, simplify in (("RRTConnect", True), ("PRM", False), ("RRT", True)):
+            res = plan(p, approx="inner", method=method, planner=planner, seed=1, time=2.0,
+                       simplify=simplify, resolution=64 if method == "grid" else None)
+            assert res.found and res.verification.certified, (method, planner)
+            W = res.path
+            assert min(dense_min_distance(oracle, a, b) for a, b in zip(W[:-1], W[1:])) > 0
+            crossed += bool(np.any(np.abs(np.diff(W[:, 0])) > math.pi)
+                            or np.any(np.abs(p.robot.difference(W[:-1], W[1:])[:, 0] + W[:-1, 0]) > math.pi))
+    assert crossed > 0
