@@ -269,6 +269,35 @@ def _cached_grid(problem: Any, resolution: int, backend: str | None, progress: b
     return cmap
 
 
+def check_map_matches(cmap: Any, robot: Any, scene: Any) -> None:
+    """Refuse a map certified for another robot, joint selection or scene.
+
+    A map's labels are certificates about the robot and scene it was built for; used for another
+    problem they certify nothing (a map of an empty scene calls everything FREE). Compared: the
+    planning joints, the robot's content hash (model, joints, fixed values, self pairs) and the
+    scene's content hash, read from the map's certifier (or its file provenance); a map that
+    records neither robot nor scene cannot be checked and is taken as given.
+
+    Raises:
+        PlanningError: The map was built for something else.
+    """
+    mrobot = getattr(cmap, "robot", None)
+    if mrobot is None:
+        raise PlanningError("the map has no robot attribute; build it with cspace_ompl.maps")
+    if tuple(mrobot.joint_names) != tuple(robot.joint_names):
+        raise PlanningError("the map was built for other planning joints: "
+                            f"{', '.join(mrobot.joint_names)}")
+    if mrobot.content_hash() != robot.content_hash():
+        raise PlanningError(f"the map was built for another robot ({mrobot.name}, "
+                            f"{mrobot.content_hash()}), not {robot.name} ({robot.content_hash()})")
+    mscene = getattr(getattr(getattr(cmap, "certifier", None), "distance", None), "scene", None)
+    found = mscene.content_hash() if mscene is not None else \
+        (getattr(cmap, "provenance", None) or {}).get("scene_hash")
+    if found is not None and found != scene.content_hash():
+        raise PlanningError(f"the map was built for another scene ({found}), not this problem's "
+                            f"({scene.content_hash()}): its labels certify nothing here")
+
+
 def _map_resolution(cmap: Any) -> str:
     res = getattr(cmap, "resolution", None)
     if res is not None:
@@ -375,9 +404,8 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None, method: str | 
         progress=progress, distance=distance, bound=bound)
     if approx != "exact" and cmap is None:
         raise PlanningError(f"approx {approx!r} needs a map")
-    if cmap is not None and tuple(cmap.robot.joint_names) != tuple(robot.joint_names):
-        raise PlanningError("the map was built for other planning joints: "
-                            f"{', '.join(cmap.robot.joint_names)}")
+    if cmap is not None:
+        check_map_matches(cmap, robot, problem.scene)
     motion = motion if motion is not None else ("walk" if approx == "outer" else "certified")
 
     _seed_ompl(ou, int(seed))
@@ -583,5 +611,6 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
-           "VerifyResult", "default_map", "load_path", "map_hash", "plan", "save_path", "verify"]
+__all__ = ["DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "NO_SO2_PLANNERS", "PLANNERS", "PlanResult",
+           "UNSAFE_PLANNERS", "VerifyResult", "check_map_matches", "default_map", "load_path",
+           "map_hash", "plan", "save_path", "verify"]

@@ -669,3 +669,32 @@ def test_plans_across_the_seam_are_collision_free_for_every_map_kind(tmp_path, m
             crossed += bool(np.any(np.abs(np.diff(W[:, 0])) > math.pi)
                             or np.any(np.abs(p.robot.difference(W[:-1], W[1:])[:, 0] + W[:-1, 0]) > math.pi))
     assert crossed > 0
+
+
+# ============================================================================ bug: foreign maps
+def test_plan_and_install_refuse_a_map_of_another_scene_or_robot(tmp_path, monkeypatch):
+    """BUG (fixed): plan(map=...) and ompl.install(map=...) only compared joint names; a map of an
+    empty scene (everything FREE) for the same arm made plan() raise its "soundness bug"
+    AssertionError with certified motions, and with motion="walk" return a colliding path."""
+    from ompl import geometric as og
+
+    import cspace_ompl.ompl as cso
+    from cspace_ompl.errors import PlanningError
+    from cspace_ompl.planning import plan
+
+    monkeypatch.setenv("CSPACE_OMPL_CACHE", str(tmp_path))
+    p = load_problem("configs/problems/seed_2r.yaml")
+    empty = UniformGrid.build(certifier(ExactDistance(p.robot, Scene((), planar=True), "planar")), 32)
+    for motion in ("certified", "walk"):
+        for planner in ("RRTstar", "RRT"):
+            with pytest.raises(PlanningError, match="another scene"):
+                plan(p, approx="inner", map=empty, motion=motion, planner=planner, time=0.5)
+    with pytest.raises(PlanningError, match="another scene"):
+        cso.install(og.SimpleSetup(make_space(p.robot)), p, map=empty)
+    (tmp_path / "long.yaml").write_text("type: planar_arm\nlinks: [1.0, 0.8]\nradius: 0.0\ncontinuous: true\n")
+    other = load_robot(str(tmp_path / "long.yaml"))  # same joint names, longer forearm
+    foreign = UniformGrid.build(certifier(ExactDistance(other, p.scene, "planar")), 32)
+    with pytest.raises(PlanningError, match="another robot"):
+        plan(p, approx="inner", map=foreign, time=0.5)
+    ok = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), 32)
+    assert plan(p, approx="inner", map=ok, time=1.0, resolution=32).found  # the right map works

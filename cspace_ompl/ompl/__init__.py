@@ -78,7 +78,7 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: Any = None,
     from ..bounds import DisplacementBound
     from ..distance import ExactDistance
     from ..errors import PlanningError
-    from ..planning import default_map
+    from ..planning import check_map_matches, default_map
 
     robot = problem.robot
     space = ss.getStateSpace()
@@ -96,6 +96,8 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: Any = None,
     cmap = map if map is not None else default_map(
         problem, approx, method=method, resolution=resolution, r_min=r_min, backend=backend,
         progress=progress, distance=distance, bound=bound)
+    if cmap is not None:
+        check_map_matches(cmap, robot, problem.scene)
     si = ss.getSpaceInformation()
     checker = make_checker(si, approx, distance=distance, cmap=cmap,
                            fast=_space_matches(space, robot))
