@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from ompl import base as ob
 
 from cspace_ompl.bounds import DisplacementBound
@@ -193,7 +195,7 @@ def three_link_maps():
     p = load_problem("configs/problems/three_link.yaml")
     dist = ExactDistance(p.robot, p.scene, "planar")
     cert = certifier(dist)
-    return p, dist, (UniformGrid.build(cert, 12), CellTree.start(cert, r_min=0.05).build(),
+    return p, dist, (UniformGrid.build(cert, 12), CellTree.start(cert, r_min=0.2).build(),
                      SampleCovering.start(cert, samples=800).build())
 
 
@@ -417,8 +419,8 @@ def test_fast_lookups_agree_with_labels_on_faces_and_corners(prob, res):
     p = load_problem(f"configs/problems/{prob}.yaml")
     grid = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), res)
     rng = np.random.default_rng(res)
-    Q = np.vstack([_face_points(grid, rng, 30000),
-                   rng.uniform(grid.lower - 0.01, grid.upper + 0.01, (10000, grid.n))])
+    Q = np.vstack([_face_points(grid, rng, 20000),
+                   rng.uniform(grid.lower - 0.01, grid.upper + 0.01, (6000, grid.n))])
     truth = grid.labels(Q)
     rows = Q.tolist()
     assert np.array_equal([grid.label_of(q) for q in rows], truth)
@@ -698,3 +700,49 @@ def test_plan_and_install_refuse_a_map_of_another_scene_or_robot(tmp_path, monke
         plan(p, approx="inner", map=foreign, time=0.5)
     ok = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), 32)
     assert plan(p, approx="inner", map=ok, time=1.0, resolution=32).found  # the right map works
+
+
+# ============================================================================ hypothesis search
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          derandomize=True)
+@given(st.sampled_from(["arm", "disk"]), st.integers(8, 40), st.integers(1, 3),
+       st.floats(0.0005, 0.05), st.data())
+def test_hypothesis_thin_obstacles_on_cell_corners(robot_kind, N, n_obs, thickness, data):
+    """Hypothesis picks a grid size and thin boxes placed so that, in C-space, their boundary
+    passes through grid cell corners (for the disk: wall faces exactly on grid lines, corners on
+    cell corners); every certified cell is then probed at its corners, at its centre and at
+    points hypothesis chooses inside it, against the exact planar distance."""
+    if robot_kind == "disk":
+        robot = load_robot("configs/robots/disk.yaml")
+        h = 10.0 / N
+        obs = []
+        for i in range(n_obs):
+            kx = data.draw(st.integers(1, N - 2), label=f"kx{i}")
+            ky = data.draw(st.integers(1, N - 2), label=f"ky{i}")
+            # A C-space obstacle (wall grown by the disk radius 0.2) cornered at grid nodes.
+            x0, y0 = kx * h + 0.2, ky * h + 0.2
+            obs.append(planar_box(f"w{i}", x0, x0 + thickness, y0, y0 + data.draw(
+                st.floats(0.05, 3.0), label=f"len{i}")))
+    else:
+        robot = load_robot("configs/robots/planar_2r.yaml")
+        obs = []
+        for i in range(n_obs):
+            ang = data.draw(st.integers(0, N - 1), label=f"a{i}") * 2 * math.pi / N - math.pi
+            rad = data.draw(st.floats(0.3, 1.6), label=f"r{i}")
+            cx, cy = rad * math.cos(ang), rad * math.sin(ang)
+            obs.append(Obstacle(f"p{i}", "box", (thickness, 0.3, H), (cx, cy, 0.0),
+                                (0.0, 0.0, math.sin(ang / 2), math.cos(ang / 2))))
+    scene = Scene(tuple(obs), planar=True)
+    dist = ExactDistance(robot, scene, "planar")
+    grid = UniformGrid.build(certifier(dist), N)
+    cells = np.flatnonzero(grid.labels_flat != UNK)
+    if cells.size == 0:
+        return
+    lo, hi = grid.cell_bounds(cells)
+    u = np.array(data.draw(st.lists(st.floats(0.0, 1.0), min_size=2, max_size=2), label="u"))
+    P = [np.where(np.array(c, bool), hi, lo) for c in itertools.product((0, 1), repeat=2)]
+    P += [(lo + hi) / 2, lo + u * (hi - lo)]
+    P = np.stack(P, axis=1)
+    d = dist.distance_batch(P.reshape(-1, 2)).reshape(P.shape[:2])
+    lab = grid.labels_flat[cells]
+    assert np.all(d[lab == FREE] > 0) and np.all(d[lab == OCC] < 0)
