@@ -30,6 +30,14 @@ log = logging.getLogger(__name__)
 #: offsets before bounding its displacement; see :func:`certify_segment`, step 4 of the proof.
 _FP_SLACK = 8 * np.finfo(np.float64).eps
 
+#: How :func:`certify_segment` uses the local radii of a ``link`` bound that carries them
+#: (``bound.local``; step 2b): ``"piece"`` (the radii of each piece from its own two ends:
+#: one forward kinematics per evaluated configuration that needs them; fewest queries),
+#: ``"whole"`` (the radii of the whole segment from its two ends, reused by every piece:
+#: two forward kinematics per segment) or ``"off"``. scripts/bench_local_bounds.py measures
+#: all three.
+LOCAL_SEGMENT_MODE = "piece"
+
 #: States tested per batched call by :func:`discrete_segment_check`.
 _DISCRETE_CHUNK = 32
 
@@ -82,6 +90,7 @@ class DistanceCache:
     def __init__(self, maxsize: int = 4096) -> None:
         self.maxsize = maxsize
         self._d: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._aux: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self.hits = 0
 
     def get(self, q: np.ndarray) -> np.ndarray | None:
@@ -95,6 +104,16 @@ class DistanceCache:
         self._d[key] = row
         if len(self._d) > self.maxsize:
             self._d.popitem(last=False)
+
+    def get_aux(self, q: np.ndarray) -> np.ndarray | None:
+        """The axis distances stored for q by :meth:`put_aux` (local bounds), or None."""
+        return self._aux.get(q.tobytes())
+
+    def put_aux(self, q: np.ndarray, row: np.ndarray) -> None:
+        key = q.tobytes()
+        self._aux[key] = row
+        if len(self._aux) > self.maxsize:
+            self._aux.popitem(last=False)
 
     def __len__(self) -> int:
         return len(self._d)
@@ -123,7 +142,13 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     *certified* when every pair p satisfies D_p(t0) > tol, D_p(t1) > tol and
     D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta|) (+ a floating-point slack, step 4), with Delta the
     joint offsets of the piece and B_p the pair's displacement bound
-    (:func:`cspace_ompl.bounds.certify_segment_pairs`). Pieces that are not certified are halved:
+    (:func:`cspace_ompl.bounds.certify_segment_pairs`). With a ``link`` bound that carries local
+    radii (``bound.local``; by default for mesh robots, see
+    :data:`cspace_ompl.bounds.LOCAL_RADII_DEFAULT`) a piece whose ends are clear but that fails
+    with the configuration-free B_p is tested again with its local bound B_p^loc (step 2b,
+    :data:`LOCAL_SEGMENT_MODE`), which needs a forward kinematics at each piece end (computed
+    only for such pieces, once per configuration; the segment's ends go through ``cache``).
+    Pieces that are not certified are halved:
     one new distance query at the midpoint, the two ends reused. All midpoints of one bisection
     level are evaluated in a single batched call; the pending pieces are an explicit work list,
     not recursion. The check stops with
@@ -155,6 +180,21 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
        (B_p is linear in |Delta| for the ``link`` and ``joint`` kinds and positively homogeneous
        for ``global``). The larger of the two right-hand sides is at least their mean
        (D_p(t0) + D_p(t1) - 2 tol - B_p(|Delta|)) / 2 > 0 by the certification test.
+    2b. Local radii (bounds.py, item 4, "Two centres"). Step 2 only uses, for every body point
+       and joint j, a bound on dist(p, axis_j) along the straight motions it integrates over: from
+       either piece end to q(t), and (self pairs, bounds.py item 2) to the configurations with the
+       shared joints reset to that end. Every coordinate of each of these configurations is a
+       coordinate of c0 = q~(t0), c1 = q~(t1) or q(t), so they and the motions between them lie
+       in Q, the box spanned by c0, c1 and the exact piece: convex, within the joint limits
+       (step 0), containing c0 and c1, and inside Box(c0, dq) and Box(c1, dq) for
+       dq = |Delta| + 2e (step 4; at t = 1, c1 = qb is qa + dq up to e and whole turns, which
+       forward kinematics does not see). So the local radii from A = min(A(c0), A(c1)) and dq
+       bound dist(p, axis_j) on Q, and the ``link`` pair rule with them, B_p^loc, replaces B_p
+       in step 2 (it is linear in the offsets for fixed radii, as step 2 needs). Mode
+       ``"piece"`` does this for every piece; mode ``"whole"`` uses c = qa, qb with
+       dq = |qb - qa| + 2e for every piece (Q for the whole segment contains every piece's Q)
+       and scales that bound to the piece's offsets. A piece is certified when the test passes
+       with B_p or with B_p^loc: either is a valid bound.
     3. The argument uses only the distance function, never the obstacle's shape or size: a
        2 mm plate, a wire or a point obstacle has a distance like any other body, and if the piece
        crossed it, d_p would reach 0 somewhere on the piece, contradicting step 2. Nothing about
@@ -213,15 +253,54 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     if D_ends.shape[1] and D_ends[1].min() <= 0.0:
         return SegmentResult(False, q_end.copy(), queries, REASON_END, 1.0)
 
-    # Work list of pieces: parallel arrays of their start parameter, width and end distances.
+    local = bound.local if D_ends.shape[1] and LOCAL_SEGMENT_MODE != "off" else None
+    per_piece = LOCAL_SEGMENT_MODE == "piece"
+    B_whole = None  # "whole": the local bounds of the whole segment for |dq| and for the slack
+    # "piece": evaluated configurations (Qs; 0 and 1 are the ends) and their axis distances
+    # (bounds.py, item 4), computed only when a piece ending there needs its local bound.
+    Qs: list[np.ndarray] = [qa, q_end]
+    A_row: dict[int, int] = {}  # configuration index -> row of A_store
+    A_store = np.empty((0, 0, 0))
+
+    # Work list of pieces: parallel arrays of their start parameter, end distances and the
+    # indices of their end configurations in Qs; all pieces of a level have the same width.
     t0 = np.array([0.0])
     width = 1.0
     D0 = D_ends[0:1]
     D1 = D_ends[1:2]
+    i0 = np.array([0])
+    i1 = np.array([1])
     while t0.size:
-        B = bound.pair_bounds(abs_dq * width + slack)  # (1, P): every piece of a level is equal
-        ok = np.all((D0 > tol) & (D1 > tol) & (D0 + D1 - 2 * tol > B), axis=1) \
-            if D0.shape[1] else np.ones(t0.size, dtype=bool)
+        h = abs_dq * width + slack
+        B = bound.pair_bounds(h)  # (1, P): every piece of a level is equal
+        if D0.shape[1]:
+            ends_clear = np.all((D0 > tol) & (D1 > tol), axis=1)
+            S = D0 + D1 - 2 * tol
+            ok = ends_clear & np.all(S > B, axis=1)
+            retry = np.flatnonzero(ends_clear & ~ok) if local is not None else ()
+            if len(retry) and not per_piece:  # step 2b: radii of the whole segment
+                if B_whole is None:
+                    A_ends = _end_axis_distances(local, qa, q_end, cache)
+                    Rw = local.radii(np.minimum(A_ends[0], A_ends[1])[None], abs_dq + slack)
+                    # Linear in the offsets for fixed radii: B(h) = width B(|dq|) + B(slack).
+                    B_whole = local.pair_bounds_with(np.concatenate([Rw, Rw]),
+                                                     np.stack([abs_dq, slack]))
+                ok[retry] = np.all(S[retry] > width * B_whole[0] + B_whole[1], axis=1)
+            elif len(retry):  # step 2b: radii of each piece from its own two ends
+                e0, e1 = i0[retry].tolist(), i1[retry].tolist()
+                need = sorted(set(e0 + e1).difference(A_row))
+                if need:
+                    ends = [k for k in need if k < 2]
+                    mids = [Qs[k] for k in need if k >= 2]
+                    parts = [_end_axis_distances(local, qa, q_end, cache)[ends]] if ends else []
+                    if mids:
+                        parts.append(local.axis_distances(np.stack(mids)))
+                    A_row.update((k, A_store.shape[0] + r) for r, k in enumerate(need))
+                    A_store = np.concatenate(parts if not A_store.size else [A_store] + parts)
+                A = np.minimum(A_store[[A_row[k] for k in e0]], A_store[[A_row[k] for k in e1]])
+                ok[retry] = np.all(S[retry] > local.pair_bounds(A, h), axis=1)
+        else:
+            ok = np.ones(t0.size, dtype=bool)
         bad = ~ok
         if not bad.any():
             return SegmentResult(True, None, queries, REASON_CERTIFIED, None)
@@ -229,7 +308,7 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
             t_bad = float(t0[bad][0] + width / 2)
             log.debug("segment uncertifiable below min_length near t=%.6g", t_bad)
             return SegmentResult(False, None, queries, REASON_MIN_LENGTH, t_bad)
-        t0, D0, D1 = t0[bad], D0[bad], D1[bad]
+        t0, D0, D1, i0, i1 = t0[bad], D0[bad], D1[bad], i0[bad], i1[bad]
         half = width / 2
         tm = t0 + half
         Qm = qa[None, :] + tm[:, None] * dq[None, :]
@@ -240,16 +319,36 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
             if hit.size:
                 k = int(hit[0])  # t0 is kept sorted, so this is the earliest along the segment
                 return SegmentResult(False, Qm[k].copy(), queries, REASON_MIDPOINT, float(tm[k]))
+        im = np.arange(len(Qs), len(Qs) + tm.size)
+        if per_piece and local is not None:
+            Qs.extend(Qm)
         # Children in segment order: [t0, tm] then [tm, t0 + width] for each piece.
-        m = t0.size
-        new_t0 = np.empty(2 * m)
-        new_t0[0::2], new_t0[1::2] = t0, tm
-        new_D0 = np.empty((2 * m, D0.shape[1]))
-        new_D1 = np.empty_like(new_D0)
-        new_D0[0::2], new_D1[0::2] = D0, Dm
-        new_D0[1::2], new_D1[1::2] = Dm, D1
-        t0, D0, D1, width = new_t0, new_D0, new_D1, half
+        t0 = _interleave(t0, tm)
+        D0, D1 = _interleave(D0, Dm), _interleave(Dm, D1)
+        i0, i1 = _interleave(i0, im), _interleave(im, i1)
+        width = half
     return SegmentResult(True, None, queries, REASON_CERTIFIED, None)  # pragma: no cover
+
+
+def _end_axis_distances(local, qa: np.ndarray, qb: np.ndarray,
+                        cache: DistanceCache | None) -> np.ndarray:
+    """Axis distances A (2, G, n) at the segment's ends (bounds.py, item 4), through the cache."""
+    rows = [cache.get_aux(q) if cache is not None else None for q in (qa, qb)]
+    missing = [i for i, r in enumerate(rows) if r is None]
+    if missing:
+        A = local.axis_distances(np.stack([(qa, qb)[i] for i in missing]))
+        for k, i in enumerate(missing):
+            rows[i] = A[k]
+            if cache is not None:
+                cache.put_aux((qa, qb)[i], A[k])
+    return np.stack(rows)  # type: ignore[arg-type]
+
+
+def _interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows a[0], b[0], a[1], b[1], ... (a and b of equal shape)."""
+    out = np.empty((2 * a.shape[0],) + a.shape[1:], dtype=a.dtype)
+    out[0::2], out[1::2] = a, b
+    return out
 
 
 # ====================================================================== discrete baseline
