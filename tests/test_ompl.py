@@ -25,14 +25,6 @@ from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 from cspace_ompl.segment import ompl_max_extent, ompl_metric
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("CSPACE_OMPL_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
-
-
 @pytest.fixture(scope="module")
 def seed():
     return load_problem("configs/problems/seed_2r.yaml")

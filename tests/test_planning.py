@@ -15,14 +15,6 @@ from cspace_ompl.planning import (NO_SO2_PLANNERS, PLANNERS, PlanResult, load_pa
 from cspace_ompl.problem import load_problem
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("CSPACE_OMPL_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
-
-
 @pytest.fixture(scope="module")
 def seed():
     return load_problem("configs/problems/seed_2r.yaml")
