@@ -17,23 +17,13 @@ from cspace_ompl.maps.cells import Certifier, Label
 from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
+from scene_helpers import planar_box, seed_scene
 
 ROBOTS = "configs/robots"
 FREE, OCC, UNK = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
 
 
 # ----------------------------------------------------------------------------- fixtures
-def planar_box(name: str, x0: float, x1: float, y0: float, y1: float) -> Obstacle:
-    return Obstacle(name, "box", (x1 - x0, y1 - y0, 2 * PLANAR_HALF_HEIGHT),
-                    ((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
-
-
-def seed_scene() -> Scene:
-    """The seed lesson's two boxes."""
-    return Scene((planar_box("upper", -0.3, 0.3, 0.5, 0.8), planar_box("right", 0.6, 1.0, -0.2, 0.1)),
-                 planar=True)
-
-
 def fast_backend(robot, scene) -> ExactDistance:
     """The planar backend when it is available (fast, exact), else coal."""
     try:

@@ -17,14 +17,10 @@ from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.maps.io import (CELLS_FORMAT, FORMAT_VERSION, export_cells, load_cells, load_map,
                                  provenance_for, read_arrays, save_map)
 from cspace_ompl.robot import load_robot
-from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
+from cspace_ompl.scene import Obstacle, Scene
+from scene_helpers import planar_box
 
 ROBOTS = Path("configs/robots")
-
-
-def planar_box(name, x0, x1, y0, y1):
-    return Obstacle(name, "box", (x1 - x0, y1 - y0, 2 * PLANAR_HALF_HEIGHT),
-                    ((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
 
 
 @pytest.fixture(scope="module")

@@ -34,13 +34,10 @@ from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 from cspace_ompl.segment import certify_segment
+from scene_helpers import planar_box
 
 FREE, OCC, UNK = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
 H = 2 * PLANAR_HALF_HEIGHT
-
-
-def planar_box(name: str, x0: float, x1: float, y0: float, y1: float) -> Obstacle:
-    return Obstacle(name, "box", (x1 - x0, y1 - y0, H), ((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
 
 
 def certifier(distance: ExactDistance, kind: str = "link") -> Certifier:

@@ -16,13 +16,9 @@ from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 from cspace_ompl.viz import break_wraps, densify, plot_map, plot_plan
+from scene_helpers import planar_box
 
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def planar_box(name, x0, x1, y0, y1):
-    return Obstacle(name, "box", (x1 - x0, y1 - y0, 2 * PLANAR_HALF_HEIGHT),
-                    ((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
 
 
 def assert_png(path: Path) -> None:

@@ -23,23 +23,14 @@ from cspace_ompl.distance.witness import (WitnessDepth, signed_distance_local, w
                                           witness_depths_batch)
 from cspace_ompl.maps.cells import Certifier
 from cspace_ompl.robot import load_robot
-from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene, quat_from_rpy
+from cspace_ompl.scene import Obstacle, Scene, quat_from_rpy
+from scene_helpers import planar_box, seed_scene
 
 ROBOTS = "configs/robots"
 SPHERE, CAPSULE, CYLINDER, BOX = 0, 1, 2, 3
 
 
 # ----------------------------------------------------------------------------- helpers
-def planar_box(name: str, x0: float, x1: float, y0: float, y1: float) -> Obstacle:
-    return Obstacle(name, "box", (x1 - x0, y1 - y0, 2 * PLANAR_HALF_HEIGHT),
-                    ((x0 + x1) / 2, (y0 + y1) / 2, 0.0))
-
-
-def seed_scene() -> Scene:
-    return Scene((planar_box("upper", -0.3, 0.3, 0.5, 0.8), planar_box("right", 0.6, 1.0, -0.2, 0.1)),
-                 planar=True)
-
-
 def panda_scene() -> Scene:
     """A table, a box, a cylinder and a sphere (plus a tilted capsule) around the Panda."""
     return Scene((
