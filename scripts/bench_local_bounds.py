@@ -46,6 +46,9 @@ from cspace_ompl.problem import load_mbm_problem, load_problem  # noqa: E402
 from cspace_ompl.robot import load_robot  # noqa: E402
 from cspace_ompl.segment import certify_segment  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_ompl import random_free_segments  # noqa: E402  (same sampler, same segments)
+
 
 #: The library defaults, restored after each section.
 DEFAULTS = (bounds.LOCAL_RADII_DEFAULT, segment.LOCAL_SEGMENT_MODE)
@@ -75,16 +78,7 @@ def bench_segments(args, problem_file: str = "configs/problems/panda_table_shelf
     robot = problem.robot
     dist = ExactDistance(robot, problem.scene, "coal")
     count = args.segments if count is None else count
-    rng = np.random.default_rng(1)
-    segs = []
-    while len(segs) < count:
-        qa = rng.uniform(robot.lower, robot.upper)
-        if dist.in_collision(qa):
-            continue
-        qb = np.clip(qa + rng.uniform(-1.0, 1.0, robot.n), robot.lower, robot.upper)
-        if dist.in_collision(qb):
-            continue
-        segs.append((qa, qb))
+    segs = random_free_segments(dist, count)
     bound_by = {label: DisplacementBound.build(robot, dist.pairs, "link", local=loc)
                 for label, loc, _ in SEGMENT_MODES}
     times: dict[str, list[float]] = {label: [] for label, _, _ in SEGMENT_MODES}

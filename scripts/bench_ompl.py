@@ -68,6 +68,24 @@ def _fmt(v) -> str:
 
 
 # ================================================================================ isValid
+def random_free_segments(dist: ExactDistance, count: int, seed: int = 1,
+                         reach: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` random segments with collision-free ends: qa uniform in the joint box, qb within
+    ``reach`` rad of it per joint (clipped to the limits)."""
+    robot = dist.robot
+    rng = np.random.default_rng(seed)
+    segs = []
+    while len(segs) < count:
+        qa = rng.uniform(robot.lower, robot.upper)
+        if dist.in_collision(qa):
+            continue
+        qb = np.clip(qa + rng.uniform(-reach, reach, robot.n), robot.lower, robot.upper)
+        if dist.in_collision(qb):
+            continue
+        segs.append((qa, qb))
+    return segs
+
+
 def bench_isvalid(args) -> dict:
     from cspace_ompl.bounds import DisplacementBound
     from cspace_ompl.maps.cells import Certifier
@@ -125,16 +143,7 @@ def bench_segments(args) -> dict:
     robot = problem.robot
     dist = ExactDistance(robot, problem.scene, "coal")
     bound = DisplacementBound.build(robot, dist.pairs, "link")
-    rng = np.random.default_rng(1)
-    segs = []
-    while len(segs) < args.segments:
-        qa = rng.uniform(robot.lower, robot.upper)
-        if dist.in_collision(qa):
-            continue
-        qb = np.clip(qa + rng.uniform(-1.0, 1.0, robot.n), robot.lower, robot.upper)
-        if dist.in_collision(qb):
-            continue
-        segs.append((qa, qb))
+    segs = random_free_segments(dist, args.segments)
     out = {}
     cert_results = []
     t = time.perf_counter()
