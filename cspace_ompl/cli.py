@@ -128,7 +128,7 @@ def _method_params(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_build(args: argparse.Namespace) -> int:
     from .maps.build import build_map
-    from .maps.io import provenance_for, save_map
+    from .maps.io import save_map
 
     problem = _load_problem(args)
     params = _method_params(args)
@@ -136,9 +136,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                   backend=backend, seed=args.seed, progress=not args.quiet,
                   checkpoint=args.out + ".partial", resume=args.resume, **params)
-    prov = dict(getattr(m, "provenance", None) or provenance_for(
-        problem.robot, problem.scene, args.method, params, args.bound, backend))
-    prov["problem"] = str(problem.source)
+    prov = dict(m.provenance or {}, problem=str(problem.source))
     save_map(m, args.out, prov)
     Path(args.out + ".partial").unlink(missing_ok=True)  # the build is complete and saved
     _print_map_summary(m, args.out)
@@ -183,6 +181,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- planning
 def cmd_plan(args: argparse.Namespace) -> int:
+    from .maps.selection import MapOptions
     from .planning import plan, save_path
 
     problem = _load_problem(args)
@@ -191,10 +190,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from .maps.io import load_map
 
         map_obj = load_map(args.map, problem=problem)
-    result = plan(problem, approx=args.approx, map=map_obj, method=args.method,
-                  resolution=args.resolution, r_min=args.r_min, planner=args.planner,
-                  time=args.time, seed=args.seed, simplify=args.simplify,
-                  backend=_backend(args, problem), progress=not args.quiet)
+    options = MapOptions(method=args.method, resolution=args.resolution, r_min=args.r_min,
+                         progress=not args.quiet)
+    result = plan(problem, approx=args.approx, map=map_obj, map_options=options,
+                  planner=args.planner, time=args.time, seed=args.seed, simplify=args.simplify,
+                  backend=_backend(args, problem))
     _print_plan(result)
     if result.found:
         if args.out:
@@ -205,13 +205,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if plot:
             from .viz import plot_plan
 
-            plot_plan(problem, result_map(result, map_obj), result.path, plot)
+            plot_plan(problem, result.map, result.path, plot)
             print(f"picture -> {plot}")
     return EXIT_OK if result.found else EXIT_NO
-
-
-def result_map(result, map_obj):
-    return map_obj if map_obj is not None else getattr(result, "map", None)
 
 
 def _print_plan(r) -> None:
@@ -300,9 +296,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --q-file: write arrays distance (m,) and in_collision (m,)")
     sp.set_defaults(func=cmd_check)
 
-    def map_params(sp):
-        sp.add_argument("--method", choices=("grid", "tree", "samples"), default=None,
-                        help="map structure: uniform grid, adaptive cell tree, or sample covering")
+    def map_params(sp, default_method):
+        from .maps.registry import map_kinds
+
+        sp.add_argument("--method", choices=map_kinds(), default=default_method,
+                        help="map structure: uniform grid, adaptive cell tree, or sample covering "
+                             f"(default: {default_method or 'grid for 2 joints, else a lazy covering (inner) or tree (outer)'})")
         sp.add_argument("--resolution", type=int, help="grid cells per joint")
         sp.add_argument("--r-min", type=float, help="tree: smallest cell to split (see docs/bounds.md)")
         sp.add_argument("--samples", type=int, help="covering: number of samples")
@@ -313,14 +312,14 @@ def build_parser() -> argparse.ArgumentParser:
                                     "write it atomically; an interrupted build resumes with --resume.")
     problem_arg(sp)
     backend_arg(sp)
-    map_params(sp)
+    map_params(sp, "grid")
     sp.add_argument("--bound", choices=("global", "joint", "link"), default="link",
                     help="displacement bound (default link: the tightest)")
     sp.add_argument("--seed", type=int, default=0, help="seed for sample coverings")
     sp.add_argument("--out", required=True, metavar="MAP.npz", help="map file to write")
     sp.add_argument("--resume", action="store_true", help="continue from MAP.npz.partial")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    sp.set_defaults(func=cmd_build, method_default="grid")
+    sp.set_defaults(func=cmd_build)
 
     sp = sub.add_parser("cells", help="export a map's cells in the published cell format",
                         description="Write lower (m, n) float64, upper (m, n) float64, label (m,) "
@@ -350,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="inner: every path provably collision-free (default); outer: complete at "
                          "the map's resolution; exact: the distance backend decides")
     sp.add_argument("--map", metavar="MAP.npz", help="use this map (default: build or load a cached one)")
-    map_params(sp)
+    map_params(sp, None)
     sp.add_argument("--planner", default="RRTConnect",
                     help="RRTConnect (default), RRT, PRM, RRTstar, BITstar, ...")
     sp.add_argument("--time", type=float, default=5.0, help="planning time limit [s]")
@@ -410,8 +409,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    if getattr(args, "method", "unset") is None and getattr(args, "method_default", None):
-        args.method = args.method_default
     try:
         return int(args.func(args))
     except CSpaceError as exc:

@@ -44,11 +44,19 @@ class ConfigurationError(CSpaceError):
 
 
 class MapMismatch(CSpaceError):
-    """A map file was built for another robot, scene or joint selection."""
+    """A map was built for another robot, scene, joint selection, bound or tolerance.
 
-    def __init__(self, what: str, expected: str, found: str) -> None:
-        self.what, self.expected, self.found = what, expected, found
-        super().__init__(f"map was built for another {what}: expected {expected}, map has {found}")
+    Args:
+        what: The field that differs (``scene``, ``planning joints``, ...).
+        expected: Its value for the use at hand.
+        found: Its value in the map.
+        source: The map file (or "map" for one in memory), named first in the message.
+    """
+
+    def __init__(self, what: str, expected: str, found: str, source: str = "map") -> None:
+        self.what, self.expected, self.found, self.source = what, expected, found, str(source)
+        super().__init__(f"{self.source}: built for another {what}: expected {expected}, "
+                         f"the map has {found}")
 
 
 class MapFileError(CSpaceError):

@@ -15,17 +15,15 @@ Approximations:
   exists in the free space), but a returned path may collide: its verification says so.
 * ``exact``: the exact backend decides states (distance > 0) and motions are certified segments.
 
-Maps: for a 2-D problem without a given map a uniform grid (64 cells per joint by default) is
-built, or loaded from the cache at :func:`cspace_ompl.maps.build.default_map_path`. For n >= 3
-joints the lazy structure refines only where the planner asks (:data:`LAZY_DEFAULT`, chosen by
-measurement in scripts/bench_ompl.py).
+Maps: without a given map, :func:`cspace_ompl.maps.selection.select_map` chooses one (a cached
+uniform grid for 2-D problems, a lazy structure that refines only where the planner asks for
+n >= 3 joints), steered by :class:`~cspace_ompl.maps.selection.MapOptions`.
 
 Path files: :func:`save_path` / :func:`load_path`, format in docs/path_format.md.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -38,7 +36,8 @@ import numpy as np
 
 from .bounds import DisplacementBound
 from .distance import ExactDistance
-from .errors import ConfigError, CSpaceError, PlanningError
+from .errors import ConfigError, PlanningError
+from .maps.selection import MapOptions
 from .segment import DistanceCache, certify_segment
 
 log = logging.getLogger(__name__)
@@ -55,22 +54,6 @@ UNSAFE_PLANNERS = ("KPIECE1", "BKPIECE1", "LBKPIECE1")
 #: never returns from solve() on the 2R torus, whatever the time limit); refused for robots with
 #: continuous joints.
 NO_SO2_PLANNERS = ("AORRTC",)
-
-#: Default uniform-grid resolution (cells per joint) for 2-D problems.
-DEFAULT_GRID_RESOLUTION = 64
-
-#: Default lazy structure for n >= 3 joints, chosen by measurement (scripts/bench_ompl.py, section
-#: ``inner``; Panda, inner mode, certified motions, panda_table_shelf + 3 bookshelf_small problems,
-#: 2 seeds each, 5 s limit): the lazy sample covering found 8/8 (median 215 ms, 724 queries), the
-#: lazy cell tree 2/8 (median 1.4 s). The covering spends one query at the state itself and
-#: certifies it whenever its distance exceeds the backend tolerance, with a ball that later
-#: states reuse; the tree spends a query per level down a branch and leaves every state within
-#: about r_min of an obstacle UNKNOWN, which here includes the goals (RRTConnect: "unable to
-#: sample any valid states for goal tree").
-LAZY_DEFAULT = "samples"
-
-MOTIONS = ("certified", "walk", "discrete")
-
 
 # ====================================================================== results
 @dataclass(frozen=True)
@@ -155,7 +138,7 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
     if not np.all(np.isfinite(W)):
         raise PlanningError("the path contains NaN or infinite values")
     if distance is None:
-        distance = ExactDistance(robot, problem.scene, backend or getattr(problem, "backend", None))
+        distance = ExactDistance(robot, problem.scene, backend or problem.backend)
     bound = DisplacementBound.build(robot, distance.pairs, "link")
     cache = DistanceCache(8)
     queries = 0
@@ -167,144 +150,6 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
         if not res.certified:
             return VerifyResult(False, i, res.collision_at, queries, res.reason)
     return VerifyResult(True, None, None, queries, "certified")
-
-
-# ====================================================================== maps
-def _problem_hash(problem: Any) -> str:
-    fn = getattr(problem, "content_hash", None)
-    if callable(fn):
-        return str(fn())
-    h = hashlib.sha256()
-    h.update(problem.robot.content_hash().encode())
-    h.update(problem.scene.content_hash().encode())
-    for q in (problem.start, problem.goal):
-        h.update(np.asarray(q, dtype=np.float64).tobytes())
-    return h.hexdigest()[:16]
-
-
-def map_hash(cmap: Any) -> str | None:
-    """Content hash of a map (its own ``content_hash()`` when it has one)."""
-    if cmap is None:
-        return None
-    fn = getattr(cmap, "content_hash", None)
-    if callable(fn):
-        return str(fn())
-    h = hashlib.sha256(type(cmap).__name__.encode())
-    h.update(cmap.robot.content_hash().encode())
-    labels = getattr(cmap, "labels_flat", None)
-    if labels is not None:
-        h.update(np.asarray(getattr(cmap, "resolution", [])).tobytes())
-        h.update(np.asarray(labels).tobytes())
-    else:
-        h.update(repr(id(cmap)).encode())  # a lazy map changes while used: no stable content
-    return h.hexdigest()[:16]
-
-
-def default_map(problem: Any, approx: str, *, method: str | None = None,
-                resolution: int | None = None, r_min: float | None = None,
-                backend: str | None = None, progress: bool = False,
-                distance: ExactDistance | None = None, bound: DisplacementBound | None = None) -> Any:
-    """The map :func:`plan` uses when none is given (None in exact mode).
-
-    2-D (or ``method="grid"``): a uniform grid of ``resolution`` cells per joint (default 64),
-    loaded from the cache at :func:`cspace_ompl.maps.build.default_map_path` when it is there,
-    else built and saved there. n >= 3: a lazy structure that refines only where the planner asks:
-    ``method`` (``"tree"`` or ``"samples"``), default :data:`LAZY_DEFAULT` for inner and the lazy
-    cell tree for outer (which needs OCCUPIED cells). ``r_min`` is the structure's own threshold
-    (the tree's weighted radius [m]); None keeps the structure's default.
-    """
-    if approx == "exact":
-        return None
-    robot = problem.robot
-    if method == "covering":
-        method = "samples"
-    if method is None:
-        method = "grid" if robot.n <= 2 else (LAZY_DEFAULT if approx == "inner" else "tree")
-    if method == "grid":
-        return _cached_grid(problem, resolution or DEFAULT_GRID_RESOLUTION, backend, progress)
-    if distance is None:
-        distance = ExactDistance(robot, problem.scene, backend)
-    if bound is None:
-        bound = DisplacementBound.build(robot, distance.pairs, "link")
-    from .maps.cells import Certifier
-
-    certifier = Certifier(distance, bound)
-    kwargs = {} if r_min is None else {"r_min": float(r_min)}
-    if method == "tree":
-        from .maps.tree import CellTree
-
-        return CellTree.lazy(certifier, **kwargs)
-    if method == "samples":
-        if approx == "outer":
-            raise PlanningError("a lazy sample covering certifies free balls only (its occupied "
-                                "balls are off in lazy use); use method 'tree' for approx 'outer'")
-        from .maps.covering import SampleCovering
-
-        return SampleCovering.lazy(certifier)  # ball radii come from the distances: no r_min
-    raise ConfigError("<argument>", "method", f"unknown map method {method!r}; valid: grid, tree, "
-                      "samples")
-
-
-def _cached_grid(problem: Any, resolution: int, backend: str | None, progress: bool) -> Any:
-    from .distance import default_backend_name
-    from .maps import build as mb
-    from .maps.io import load_map, save_map
-
-    robot = problem.robot
-    backend = backend or default_backend_name(robot)
-    params = dict(mb.method_params(robot, "grid", resolution=int(resolution)), bound="link",
-                  backend=backend)
-    path = Path(mb.default_map_path(problem, "grid", params))
-    if path.is_file():
-        try:
-            return load_map(path, problem=problem, backend=backend)
-        except CSpaceError as exc:
-            log.warning("cached map %s unusable (%s); rebuilding", path, exc)
-    cmap = mb.build_map(robot, problem.scene, method="grid", resolution=int(resolution),
-                        bound="link", backend=backend, progress=progress)
-    try:
-        save_map(cmap, path, cmap.provenance)
-    except OSError as exc:
-        log.warning("could not cache the map at %s (%s)", path, exc)
-    return cmap
-
-
-def check_map_matches(cmap: Any, robot: Any, scene: Any) -> None:
-    """Refuse a map certified for another robot, joint selection or scene.
-
-    A map's labels are certificates about the robot and scene it was built for; used for another
-    problem they certify nothing (a map of an empty scene calls everything FREE). Compared: the
-    planning joints, the robot's content hash (model, joints, fixed values, self pairs) and the
-    scene's content hash, read from the map's certifier (or its file provenance); a map that
-    records neither robot nor scene cannot be checked and is taken as given.
-
-    Raises:
-        PlanningError: The map was built for something else.
-    """
-    mrobot = getattr(cmap, "robot", None)
-    if mrobot is None:
-        raise PlanningError("the map has no robot attribute; build it with cspace_ompl.maps")
-    if tuple(mrobot.joint_names) != tuple(robot.joint_names):
-        raise PlanningError("the map was built for other planning joints: "
-                            f"{', '.join(mrobot.joint_names)}")
-    if mrobot.content_hash() != robot.content_hash():
-        raise PlanningError(f"the map was built for another robot ({mrobot.name}, "
-                            f"{mrobot.content_hash()}), not {robot.name} ({robot.content_hash()})")
-    mscene = getattr(getattr(getattr(cmap, "certifier", None), "distance", None), "scene", None)
-    found = mscene.content_hash() if mscene is not None else \
-        (getattr(cmap, "provenance", None) or {}).get("scene_hash")
-    if found is not None and found != scene.content_hash():
-        raise PlanningError(f"the map was built for another scene ({found}), not this problem's "
-                            f"({scene.content_hash()}): its labels certify nothing here")
-
-
-def _map_resolution(cmap: Any) -> str:
-    res = getattr(cmap, "resolution", None)
-    if res is not None:
-        arr = np.atleast_1d(np.asarray(res))
-        return str(int(arr[0])) if np.all(arr == arr[0]) else "x".join(str(int(v)) for v in arr)
-    r_min = getattr(cmap, "r_min", None)
-    return f"r_min {r_min:g} rad" if r_min is not None else type(cmap).__name__
 
 
 # ====================================================================== planning
@@ -320,13 +165,6 @@ def _closest_message(distance: ExactDistance, q: np.ndarray, what: str) -> str |
 def _make_planner(name: str, si: Any) -> Any:
     from ompl import geometric as og
 
-    if name in UNSAFE_PLANNERS:
-        raise PlanningError(
-            f"planner {name} calls checkMotion(s1, s2, lastValid), whose lastValid the OMPL 2.0.1 "
-            f"Python bindings never fill: its paths could not be trusted. Valid planners: "
-            f"{', '.join(PLANNERS)}")
-    if name not in PLANNERS or not hasattr(og, name):
-        raise PlanningError(f"unknown planner {name!r}; valid: {', '.join(PLANNERS)}")
     return getattr(og, name)(si)
 
 
@@ -336,52 +174,31 @@ def _path_length(robot: Any, W: np.ndarray) -> float:
     return float(np.linalg.norm(robot.difference(W[:-1], W[1:]), axis=1).sum())
 
 
-def plan(problem: Any, *, approx: str = "inner", map: Any = None, method: str | None = None,
-         resolution: int | None = None, r_min: float | None = None, planner: str = "RRTConnect",
-         time: float = 5.0, seed: int = 0, simplify: bool = False, motion: Any = None,
-         backend: str | None = None, progress: bool = False, optimize: bool = False,
-         min_length: float = 1e-4) -> PlanResult:
-    """Plan from the problem's start to its goal, then certify the returned path exactly.
+@dataclass(frozen=True)
+class _Request:
+    """A validated planning request: its ends and the exact distance object."""
 
-    Args:
-        problem: A :class:`cspace_ompl.problem.Problem` (robot, scene, start, goal).
-        approx: ``"inner"`` (default, provably collision-free paths), ``"outer"`` or ``"exact"``.
-        map: A certified map to use (default: :func:`default_map`).
-        method: Map kind when building one: ``"grid"``, ``"tree"``, ``"covering"``.
-        resolution: Grid cells per joint (default 64 for 2-D problems).
-        r_min: Smallest cell / ball radius of a lazy map [rad].
-        planner: OMPL planner name, one of :data:`PLANNERS`.
-        time: Planning time limit [s].
-        seed: Random seed (OMPL's RNG is seeded with ``seed + 1`` before anything is created).
-        simplify: Shortcut and smooth the path with OMPL's simplifier (through the same checker
-            and validator); in inner mode a simplified path that fails verification is dropped
-            for the unsimplified one.
-        motion: ``"certified"`` (default for inner and exact), ``"walk"`` (default for outer: the
-            map's exact cell walk), ``"discrete"`` (OMPL's baseline, 1% of the space's extent) or
-            a number: discrete checks every that many rad. Discrete motions void the inner
-            guarantee: a path that fails verification is then returned with ``found`` True and
-            the failed verification (no AssertionError).
-        backend: Distance backend (default: the problem's, else the robot's default).
-        progress: Show map-building progress.
-        optimize: Let optimizing planners use the whole ``time``; by default every planner stops
-            at its first exact solution.
-        min_length: Passed to the certified segment checks [rad].
+    start: np.ndarray
+    goal: np.ndarray
+    distance: ExactDistance
 
-    Raises:
-        PlanningError: Start or goal in collision (naming the pair), unknown or unsafe planner.
-        AssertionError: In inner mode with certified motions, a returned path failed the exact
-            verification (a soundness bug: never returned silently).
+
+def _validate(problem: Any, approx: str, planner: str, time: float,
+              backend: str | None) -> _Request:
+    """Refuse what cannot be planned: unknown approximation or planner, a planner that cannot be
+    trusted or hangs on this space, a non-positive time, ends outside the limits or in collision.
     """
-    from ompl import base as ob, geometric as og, util as ou
-
-    from .ompl.motion import CertifiedMotionValidator, DiscreteMotionValidator, MapWalkValidator
-    from .ompl.spaces import make_converters, make_space
-    from .ompl.validity import make_checker
+    from ompl import geometric as og
 
     if approx not in ("inner", "outer", "exact"):
         raise PlanningError(f"unknown approximation {approx!r}; valid: inner, outer, exact")
-    if planner in UNSAFE_PLANNERS or planner not in PLANNERS:
-        _make_planner(planner, None)  # raises the right PlanningError
+    if planner in UNSAFE_PLANNERS:
+        raise PlanningError(
+            f"planner {planner} calls checkMotion(s1, s2, lastValid), whose lastValid the OMPL 2.0.1 "
+            f"Python bindings never fill: its paths could not be trusted. Valid planners: "
+            f"{', '.join(PLANNERS)}")
+    if planner not in PLANNERS or not hasattr(og, planner):
+        raise PlanningError(f"unknown planner {planner!r}; valid: {', '.join(PLANNERS)}")
     if not time > 0:
         raise PlanningError(f"planning time must be positive, got {time}")
     robot = problem.robot
@@ -390,107 +207,128 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None, method: str | 
             f"planner {planner} hangs in OMPL 2.0.1 on state spaces with SO2 (continuous) joints "
             f"like {robot.name}'s; use another planner: "
             f"{', '.join(p for p in PLANNERS if p not in NO_SO2_PLANNERS)}")
-    backend = backend or getattr(problem, "backend", None)
     start = robot.check_configuration(problem.start, "start")
     goal = robot.check_configuration(problem.goal, "goal")
-    distance = ExactDistance(robot, problem.scene, backend)
+    distance = ExactDistance(robot, problem.scene, backend or problem.backend)
     for q, what in ((start, "start"), (goal, "goal")):
         msg = _closest_message(distance, q, what)
         if msg is not None:
             raise PlanningError(msg)
-    bound = DisplacementBound.build(robot, distance.pairs, "link")
-    cmap = map if map is not None else default_map(
-        problem, approx, method=method, resolution=resolution, r_min=r_min, backend=backend,
-        progress=progress, distance=distance, bound=bound)
-    if approx != "exact" and cmap is None:
-        raise PlanningError(f"approx {approx!r} needs a map")
-    if cmap is not None:
-        check_map_matches(cmap, robot, problem.scene)
-    motion = motion if motion is not None else ("walk" if approx == "outer" else "certified")
+    return _Request(start, goal, distance)
 
+
+def plan(problem: Any, *, approx: str = "inner", map: Any = None,
+         map_options: MapOptions = MapOptions(), planner: str = "RRTConnect", time: float = 5.0,
+         seed: int = 0, simplify: bool = False, optimize: bool = False, motion: Any = "certified",
+         backend: str | None = None, min_length: float = 1e-4) -> PlanResult:
+    """Plan from the problem's start to its goal, then certify the returned path exactly.
+
+    ``validate -> install -> solve -> verify``: the request is checked, the checker and motion
+    validator are put on a fresh ``og.SimpleSetup`` by :func:`cspace_ompl.ompl.install` (what a
+    drop-in user calls), OMPL solves, and the returned path is verified by :func:`verify`.
+
+    Args:
+        problem: A :class:`cspace_ompl.problem.Problem` (robot, scene, start, goal).
+        approx: ``"inner"`` (default, provably collision-free paths), ``"outer"`` or ``"exact"``.
+        map: A certified map to use (default: chosen by ``map_options``).
+        map_options: How the map is chosen when none is given
+            (:class:`~cspace_ompl.maps.selection.MapOptions`: method, resolution, r_min, progress).
+        planner: OMPL planner name, one of :data:`PLANNERS`.
+        time: Planning time limit [s].
+        seed: Random seed (OMPL's RNG is seeded with ``seed + 1`` before anything is created).
+        simplify: Shortcut and smooth the path with OMPL's simplifier (through the same checker
+            and validator); in inner mode a simplified path that fails verification is dropped
+            for the unsimplified one.
+        optimize: Let optimizing planners use the whole ``time``; by default every planner stops
+            at its first exact solution.
+        motion: ``"certified"`` (default; in outer mode the map's exact cell walk), ``"walk"``
+            (the map walk), ``"discrete"`` (OMPL's baseline, 1% of the space's extent) or a
+            number: discrete checks every that many rad. Discrete motions void the inner
+            guarantee: a path that fails verification is then returned with ``found`` True and
+            the failed verification (no AssertionError).
+        backend: Distance backend (default: the problem's, else the robot's default).
+        min_length: Passed to the certified segment checks [rad].
+
+    Raises:
+        PlanningError: Start or goal in collision (naming the pair), unknown or unsafe planner.
+        MapMismatch: The given map was certified for another robot or scene.
+        AssertionError: In inner or exact mode with certified motions, a returned path failed the
+            exact verification (a soundness bug: never returned silently).
+    """
+    from ompl import geometric as og, util as ou
+
+    from .ompl import install
+    from .ompl.spaces import make_converters, make_space
+
+    request = _validate(problem, approx, planner, time, backend)
+    robot = problem.robot
     _seed_ompl(ou, int(seed))
-    space = make_space(robot)
-    ss = og.SimpleSetup(space)
+    ss = og.SimpleSetup(make_space(robot))
+    checker, validator = install(ss, problem, approx, map=map, map_options=map_options,
+                                 motion=motion, backend=backend, min_length=min_length,
+                                 distance=request.distance)
+    cmap = checker.map
     si = ss.getSpaceInformation()
-    checker = make_checker(si, approx, distance=distance, cmap=cmap)
-    ss.setStateValidityChecker(checker)
-    if motion == "certified":
-        validator: Any = CertifiedMotionValidator(si, distance, bound, approx=approx, cmap=cmap,
-                                                  min_length=min_length,
-                                                  state_valid=checker.valid_q)
-    elif motion == "walk":
-        if cmap is None:
-            raise PlanningError("motion 'walk' needs a map (not available in exact mode)")
-        validator = MapWalkValidator(si, cmap, approx="outer" if approx == "outer" else "inner")
-    elif motion == "discrete" or isinstance(motion, (int, float)):
-        res = None if motion == "discrete" else float(motion)
-        validator = DiscreteMotionValidator(si, robot, resolution=res,
-                                            fraction=0.01 if res is None else None,
-                                            state_valid=checker.valid_q)
-    else:
-        raise PlanningError(f"unknown motion check {motion!r}; valid: {', '.join(MOTIONS)} or a "
-                            "resolution [rad]")
-    si.setMotionValidator(validator)
-    _read, write = make_converters(robot)
-    s_start, s_goal = space.allocState(), space.allocState()
-    write(start.tolist(), s_start)
-    write(goal.tolist(), s_goal)
+    read, write = make_converters(robot)
+    s_start, s_goal = si.allocState(), si.allocState()
+    write(request.start.tolist(), s_start)
+    write(request.goal.tolist(), s_goal)
     ss.setStartAndGoalStates(s_start, s_goal)
-    obj = _objective(ob, si, compound=bool(robot.wraps.any()))
-    if not optimize:
-        obj.setCostThreshold(ob.Cost(math.inf))  # any solution satisfies: stop at the first
-    ss.setOptimizationObjective(obj)
-    ompl_planner = _make_planner(planner, si)
-    ss.setPlanner(ompl_planner)
+    ss.setOptimizationObjective(_objective(si, compound=bool(robot.wraps.any()), optimize=optimize))
+    ss.setPlanner(_make_planner(planner, si))
 
-    q0 = distance.queries
-    m0 = _map_queries(cmap)
-    t0 = _time.perf_counter()
-    ss.solve(float(time))
-    planning_time = _time.perf_counter() - t0
-    found = bool(ss.haveExactSolutionPath())
-    mhash = map_hash(cmap)
-    message = ""
-    path = None
-    if found:
-        raw = np.array([_read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
-        path = raw
-        if simplify:
-            ss.simplifySolution(max(0.1, 0.2 * float(time)))
-            path = np.array([_read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
-    planning_queries = distance.queries - q0 + max(0, _map_queries(cmap) - m0)
-
+    q0, m0 = request.distance.queries, _map_queries(cmap)
+    found, raw, path, planning_time = _solve(ss, read, float(time), simplify)
+    planning_queries = request.distance.queries - q0 + max(0, _map_queries(cmap) - m0)
+    mhash = cmap.content_hash() if cmap is not None else None
     if not found:
-        verification = VerifyResult(False, None, None, 0, "no path")
         if approx == "inner":
-            message = (f"no path in the inner approximation at resolution {_map_resolution(cmap)}: "
-                       "refine the map or use --approx outer")
+            message = (f"no path in the inner approximation at resolution "
+                       f"{cmap.describe_resolution()}: refine the map or use --approx outer")
         else:
             message = f"no path found in the {approx} approximation within {time:g} s"
         return PlanResult(False, None, math.nan, planning_time, checker.calls, validator.checks,
-                          planning_queries, verification, approx, planner, int(seed), mhash,
-                          message, cmap)
+                          planning_queries, VerifyResult(False, None, None, 0, "no path"), approx,
+                          planner, int(seed), mhash, message, cmap)
 
-    verification = verify(problem, path, min_length=min_length, distance=distance)
+    message = ""
+    verification = verify(problem, path, min_length=min_length, distance=request.distance)
     if simplify and not verification.certified and approx != "outer":
         log.info("simplified path not certified (%s); returning the unsimplified path",
                  verification.reason)
         message = "the simplified path was not certified; returned the unsimplified path"
         path = raw
-        verification = verify(problem, path, min_length=min_length, distance=distance)
+        verification = verify(problem, path, min_length=min_length, distance=request.distance)
     if not verification.certified:
         if approx in ("inner", "exact") and motion == "certified":
+            bad = verification.first_bad_segment
             raise AssertionError(
                 f"soundness bug: a path planned in {approx} mode with certified motions failed "
-                f"exact verification at segment {verification.first_bad_segment} "
-                f"({verification.reason}; collision at {verification.collision_at}); "
-                f"waypoints {path[verification.first_bad_segment:verification.first_bad_segment + 2].tolist()}")
+                f"exact verification at segment {bad} ({verification.reason}; collision at "
+                f"{verification.collision_at}); waypoints {path[bad:bad + 2].tolist()}")
         message = (message + "; " if message else "") + (
             f"the path is NOT certified collision-free: segment {verification.first_bad_segment} "
             f"{verification.reason}")
     return PlanResult(True, path, _path_length(robot, path), planning_time, checker.calls,
                       validator.checks, planning_queries, verification, approx, planner, int(seed),
                       mhash, message, cmap)
+
+
+def _solve(ss: Any, read: Any, time: float, simplify: bool
+           ) -> tuple[bool, np.ndarray | None, np.ndarray | None, float]:
+    """Run the planner: ``(found, raw path, returned path, planning time [s])``; with
+    ``simplify`` the returned path is the simplified one."""
+    t0 = _time.perf_counter()
+    ss.solve(time)
+    planning_time = _time.perf_counter() - t0
+    if not ss.haveExactSolutionPath():
+        return False, None, None, planning_time
+    raw = np.array([read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
+    if not simplify:
+        return True, raw, raw, planning_time
+    ss.simplifySolution(max(0.1, 0.2 * time))
+    path = np.array([read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
+    return True, raw, path, planning_time
 
 
 def _seed_ompl(ou: Any, seed: int) -> None:
@@ -511,26 +349,26 @@ def _seed_ompl(ou: Any, seed: int) -> None:
         ou.setLogLevel(level if quiet else ou.LOG_ERROR)
 
 
-def _objective(ob: Any, si: Any, *, compound: bool) -> Any:
-    """Path length objective. On compound spaces (SO2 joints) OMPL's path-length objective
-    allocates a direct informed sampler that only supports RealVector-like spaces and throws
-    (BITstar, AORRTC, InformedRRTstar, SORRTstar); wrapped alone in a MultiOptimizationObjective
-    the same cost falls back to OMPL's generic rejection informed sampler, which works anywhere."""
-    length = ob.PathLengthOptimizationObjective(si)
-    if not compound:
-        return length
-    multi = ob.MultiOptimizationObjective(si)
-    multi.addObjective(length, 1.0)
-    return multi
+def _objective(si: Any, *, compound: bool, optimize: bool) -> Any:
+    """Path length objective; without ``optimize`` any solution satisfies it (planners stop at
+    their first). On compound spaces (SO2 joints) OMPL's path-length objective allocates a
+    direct informed sampler that only supports RealVector-like spaces and throws (BITstar,
+    AORRTC, InformedRRTstar, SORRTstar); wrapped alone in a MultiOptimizationObjective the same
+    cost falls back to OMPL's generic rejection informed sampler, which works anywhere."""
+    from ompl import base as ob
+
+    obj = ob.PathLengthOptimizationObjective(si)
+    if compound:
+        multi = ob.MultiOptimizationObjective(si)
+        multi.addObjective(obj, 1.0)
+        obj = multi
+    if not optimize:
+        obj.setCostThreshold(ob.Cost(math.inf))
+    return obj
 
 
 def _map_queries(cmap: Any) -> int:
-    if cmap is None:
-        return 0
-    try:
-        return int(cmap.queries)
-    except Exception:  # a map without a query counter
-        return 0
+    return 0 if cmap is None else int(cmap.queries)
 
 
 # ====================================================================== path files
@@ -550,14 +388,14 @@ def save_path(path_json: str | Path, result: PlanResult, problem: Any) -> None:
     if not result.found or result.path is None:
         raise PlanningError("there is no path to save: the planner found none")
     robot = problem.robot
-    source = getattr(problem, "source", "") or ""
+    source = problem.source or ""
     doc = {
         "format": PATH_FORMAT,
         "version": PATH_FORMAT_VERSION,
         "joint_names": list(robot.joint_names),
         "waypoints": [[float(v) for v in q] for q in np.asarray(result.path)],
-        "problem": {"name": getattr(problem, "name", ""), "path": str(source),
-                    "hash": _problem_hash(problem)},
+        "problem": {"name": problem.name, "path": str(source),
+                    "hash": problem.content_hash()},
         "approximation": result.approx,
         "map_hash": result.map_hash,
         "planner": result.planner,
@@ -611,6 +449,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "NO_SO2_PLANNERS", "PLANNERS", "PlanResult",
-           "UNSAFE_PLANNERS", "VerifyResult", "check_map_matches", "default_map", "load_path",
-           "map_hash", "plan", "save_path", "verify"]
+__all__ = ["NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
+           "VerifyResult", "load_path", "plan", "save_path", "verify"]

@@ -33,6 +33,8 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from .distance.shapes import coal_shape, quat_to_matrix
 from .errors import ConfigError
 from .maps.cells import Label
+from .maps.grid import UniformGrid
+from .maps.tree import CellTree
 from .robot import PRISMATIC
 
 import pinocchio as pin  # noqa: E402  (after our modules, as in robot.py)
@@ -95,8 +97,8 @@ def _pixel_grid(lower, upper, dims, base, res) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _default_resolution(m, dims) -> tuple[int, int]:
-    res = getattr(m, "resolution", None)
-    if res is not None and np.ndim(res) == 1:
+    if isinstance(m, UniformGrid):
+        res = m.resolution
         return int(min(res[dims[0]], 1024)), int(min(res[dims[1]], 1024))
     return 256, 256
 
@@ -142,7 +144,7 @@ def plot_map(map, out_path: str | Path, dims: Sequence[int] = (0, 1), slice_at=N
     """Draw a map's labels on a 2-D slice, optionally beside the sampled exact collision image.
 
     Args:
-        map: Any :class:`~cspace_ompl.maps.cells.CertifiedMap` (grid, tree, covering).
+        map: Any :class:`~cspace_ompl.maps.base.CertifiedMap` (grid, tree, covering).
         out_path: PNG file to write.
         dims: The two joints (indices) spanned by the picture.
         slice_at: Full configuration (n,) giving the other joints' values (default: box centre).
@@ -167,7 +169,7 @@ def plot_map(map, out_path: str | Path, dims: Sequence[int] = (0, 1), slice_at=N
     axes = fig.subplots(1, panels, squeeze=False)[0]
     ax = axes[0]
     extent = _draw_labels(ax, map, dims, base, res)
-    if getattr(map, "kind", "") == "tree":
+    if isinstance(map, CellTree):
         _draw_leaves(ax, map, dims, base)
     vf = map.volume_fractions()
     _label_legend(ax, vf)
@@ -175,7 +177,7 @@ def plot_map(map, out_path: str | Path, dims: Sequence[int] = (0, 1), slice_at=N
     ax.set_ylabel(joint_axis_label(robot, dims[1]))
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
-    sub = f"certified labels ({map.kind}, {getattr(map, 'bound_kind', '?')} bound)"
+    sub = f"certified labels ({map.kind}, {map.bound_kind} bound)"
     if robot.n > 2:
         fixed = ", ".join(f"{robot.joint_names[k]}={base[k]:.2f}" for k in range(robot.n) if k not in dims)
         sub += f"\nslice: {fixed}"

@@ -23,10 +23,11 @@ def problem():
     return load_problem(PROBLEM)
 
 
-@pytest.mark.parametrize("kind", ["grid", "tree", "samples"])
-def test_legacy_map_loads_with_the_same_labels(problem, kind):
+@pytest.mark.parametrize("kind, now", [("grid", "grid"), ("tree", "tree"), ("samples", "covering")])
+def test_legacy_map_loads_with_the_same_labels(problem, kind, now):
+    """0.1.0 called coverings "samples"; they load as today's kind."""
     probes = np.load(DATA / "probe_labels.npz", allow_pickle=False)
     m = load_map(DATA / f"seed_2r_{kind}_v1.npz", problem=problem)
-    assert m.kind == kind
+    assert m.kind == now
     assert np.array_equal(m.labels(probes["Q"]), probes[kind])
     assert m.volume_fractions().free > 0.0

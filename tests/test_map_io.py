@@ -12,7 +12,9 @@ import pytest
 
 from cspace_ompl.errors import MapFileError, MapMismatch
 from cspace_ompl.maps import build as build_mod
-from cspace_ompl.maps.build import build_map, default_map_path, make_certifier
+from cspace_ompl.maps.build import build_map
+from cspace_ompl.maps.cells import make_certifier
+from cspace_ompl.maps.selection import cached_map_path
 from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.maps.io import (CELLS_FORMAT, FORMAT_VERSION, export_cells, load_cells, load_map,
                                  provenance_for, read_arrays, save_map)
@@ -237,17 +239,17 @@ def test_progress_bar_on_stderr(setup, capsys):
     assert capsys.readouterr().err == ""
 
 
-def test_default_map_path(setup, tmp_path, monkeypatch):
+def test_cached_map_path(setup, tmp_path, monkeypatch):
     robot, scene, grid, prov = setup
     monkeypatch.setenv("CSPACE_OMPL_CACHE", str(tmp_path / "cache"))
     problem = SimpleNamespace(name="seed 2r", robot=robot, scene=scene)
-    p1 = default_map_path(problem, "grid", {"resolution": 64, "bound": "link"})
-    p2 = default_map_path(problem, "grid", {"resolution": 128, "bound": "link"})
-    p3 = default_map_path(problem, "grid", {"bound": "link", "resolution": 64})
+    p1 = cached_map_path(problem, "grid", {"resolution": 64, "bound": "link"})
+    p2 = cached_map_path(problem, "grid", {"resolution": 128, "bound": "link"})
+    p3 = cached_map_path(problem, "grid", {"bound": "link", "resolution": 64})
     assert p1.parent == tmp_path / "cache" and p1.suffix == ".npz" and " " not in p1.name
     assert p1 != p2 and p1 == p3
     monkeypatch.delenv("CSPACE_OMPL_CACHE")
-    assert str(default_map_path(problem, "grid", {})).startswith(
+    assert str(cached_map_path(problem, "grid", {})).startswith(
         os.path.join(os.path.expanduser("~"), ".cache", "cspace_ompl"))
 
 
@@ -259,7 +261,7 @@ def same_arrays(a: dict, b: dict) -> None:
 
 
 @pytest.mark.parametrize("method, kwargs", [("tree", {"r_min": 0.05, "budget": 2500}),
-                                            ("samples", {"samples": 1500, "seed": 3})])
+                                            ("covering", {"samples": 1500, "seed": 3})])
 def test_other_map_kinds_round_trip_and_resume(setup, tmp_path, monkeypatch, method, kwargs):
     """build_map dispatches to the tree / covering; their files load back and resume bit-identically."""
     robot, scene, grid, prov = setup

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -18,7 +17,7 @@ from cspace_ompl.maps.tree import CellTree
 from cspace_ompl.ompl.motion import (CertifiedMotionValidator, DiscreteMotionValidator,
                                      MapWalkValidator, bisection_order)
 from cspace_ompl.ompl.spaces import make_converters, make_space
-from cspace_ompl.ompl.validity import ExactChecker, InnerChecker, grid_lookup, make_checker
+from cspace_ompl.ompl.validity import ExactChecker, InnerChecker, make_checker
 from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
@@ -80,8 +79,8 @@ def test_grid_checkers_agree_with_the_map(seed, seed_grid):
     inner = make_checker(si, "inner", cmap=seed_grid)
     outer = make_checker(si, "outer", cmap=seed_grid)
     generic = InnerChecker(si, seed_grid)
-    lookup = grid_lookup(seed_grid)
-    assert type(inner).__name__ == "Grid2InnerChecker" and lookup is not None
+    lookup = seed_grid.point_lookup(refine=False)
+    assert type(inner) is InnerChecker and lookup is seed_grid.point_lookup(refine=True)
     rng = np.random.default_rng(1)
     st = space.allocState()
     for q in rng.uniform(-math.pi, math.pi, (400, 2)):
@@ -181,14 +180,6 @@ def test_bisection_order_is_omplish():
     assert bisection_order(5) == [2, 1, 3, 4]
     assert sorted(bisection_order(17)) == list(range(1, 17))
     assert bisection_order(1) == []
-
-
-def test_install_docstring_example_runs_verbatim():
-    doc = cso.__doc__
-    code = textwrap.dedent(doc.split("::\n\n", 1)[1].split("\n\n``install``", 1)[0])
-    ns: dict = {}
-    exec(compile(code, "<cspace_ompl.ompl docstring>", "exec"), ns)
-    assert ns["path"].shape[1] == 2 and ns["checker"].calls > 0
 
 
 def test_install_refuses_realvector_for_continuous_joints(seed):

@@ -11,6 +11,7 @@ import pytest
 
 from cspace_ompl.distance import ExactDistance
 from cspace_ompl.errors import ConfigError, PlanningError
+from cspace_ompl.maps.selection import MapOptions
 from cspace_ompl.planning import (NO_SO2_PLANNERS, PLANNERS, PlanResult, load_path, plan, save_path, verify)
 from cspace_ompl.problem import load_problem
 
@@ -80,14 +81,14 @@ def test_inner_path_panda_one_seed():
 def test_narrow_passage_outer_vs_inner(narrow):
     assert narrow.clearance == pytest.approx(0.085637)
     # 16 cells per joint: cells 0.39 rad wide, more than four times the passage's clearance.
-    coarse_inner = plan(narrow, approx="inner", resolution=16, time=1.0, seed=0)
+    coarse_inner = plan(narrow, approx="inner", map_options=MapOptions(resolution=16), time=1.0, seed=0)
     assert not coarse_inner.found
     assert "no path in the inner approximation at resolution 16" in coarse_inner.message
-    coarse_outer = plan(narrow, approx="outer", resolution=16, time=2.0, seed=0)
+    coarse_outer = plan(narrow, approx="outer", map_options=MapOptions(resolution=16), time=2.0, seed=0)
     assert coarse_outer.found  # complete at this resolution; the path may collide
     if coarse_outer.verification.certified:  # outer paths carry no guarantee, but a certificate does
         assert dense_free(narrow, coarse_outer.path)
-    fine = plan(narrow, approx="inner", resolution=256, time=5.0, seed=0)
+    fine = plan(narrow, approx="inner", map_options=MapOptions(resolution=256), time=5.0, seed=0)
     assert fine.found and fine.verification.certified and dense_free(narrow, fine.path)
 
 

@@ -26,10 +26,11 @@ from cspace_ompl.distance import ExactDistance
 from cspace_ompl.maps.cells import Certifier, Label
 from cspace_ompl.maps.covering import SampleCovering
 from cspace_ompl.maps.grid import UniformGrid
+from cspace_ompl.maps.selection import MapOptions
 from cspace_ompl.maps.tree import CellTree
 from cspace_ompl.ompl.motion import CertifiedMotionValidator, MapWalkValidator
 from cspace_ompl.ompl.spaces import make_converters, make_space
-from cspace_ompl.ompl.validity import grid_lookup, make_checker
+from cspace_ompl.ompl.validity import make_checker
 from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
@@ -150,13 +151,13 @@ def test_antipodal_motion_is_certified_along_ompls_arc_only(arm2, arm2_maps):
 
 # ============================================================================ bug: float32 input
 def test_float32_configurations_are_looked_up_at_their_value(seed_grid):
-    """BUG (fixed): UniformGrid.label_of / is_free_inner and validity.grid_lookup did their index
+    """BUG (fixed): UniformGrid.label_of / is_free_inner and the checkers' grid lookup did their index
     arithmetic in the input's type; with a numpy float32 configuration that is float32 (NumPy 2
     keeps float32 - python float in float32), up to ~1e-5 cells off: a point just beyond a FREE
     cell's certified (inflated) box came back FREE."""
     p, dist, grid = seed_grid
     lab = grid.labels_array()
-    lookup = grid_lookup(grid)
+    lookup = grid.point_lookup(refine=False)
     space = make_space(p.robot)
     checker = make_checker(ob.SpaceInformation(space), "inner", cmap=grid)
     faces = np.argwhere((lab[:-1, :] == FREE) & (lab[1:, :] != FREE))
@@ -222,7 +223,7 @@ def _assert_never_free(p, dist, maps):
                     assert not m.segment_in_inner(a, b), (name, bad, j, a, b)
                 assert not make_checker(si, "inner", cmap=m).valid_q(q.tolist()), (name, bad, j)
                 if isinstance(m, UniformGrid):
-                    assert m.label_of(q) != FREE and grid_lookup(m)(q) != FREE, (bad, j)
+                    assert m.label_of(q) != FREE and m.point_lookup(refine=False)(q) != FREE, (bad, j)
 
 
 def test_nonfinite_and_huge_inputs_are_never_free_on_the_torus(arm2, arm2_maps):
@@ -410,9 +411,8 @@ def _face_points(grid: UniformGrid, rng: np.random.Generator, m: int) -> np.ndar
 
 @pytest.mark.parametrize("prob,res", [("seed_2r", 64), ("disk_maze", 100), ("three_link", 12)])
 def test_fast_lookups_agree_with_labels_on_faces_and_corners(prob, res):
-    """(e) validity.grid_lookup, UniformGrid.label_of and the OMPL checkers against
-    UniformGrid.labels on adversarial points: label_of is identical; the fast path may only be
-    less FREE/OCCUPIED near faces (it ignores the neighbour rule), never more."""
+    """(e) UniformGrid.point_lookup (label_of, the one grid lookup) and the OMPL checkers against
+    UniformGrid.labels on adversarial points: identical answers, also on faces and corners."""
     p = load_problem(f"configs/problems/{prob}.yaml")
     grid = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), res)
     rng = np.random.default_rng(res)
@@ -421,9 +421,8 @@ def test_fast_lookups_agree_with_labels_on_faces_and_corners(prob, res):
     truth = grid.labels(Q)
     rows = Q.tolist()
     assert np.array_equal([grid.label_of(q) for q in rows], truth)
-    fast = np.array([f(q) for f in (grid_lookup(grid),) for q in rows])
-    assert not np.any((fast == FREE) & (truth != FREE)) and not np.any((fast == OCC) & (truth != OCC))
-    assert np.mean(fast == truth) > 0.9
+    lookup = grid.point_lookup(refine=False)
+    assert np.array_equal([lookup(q) for q in rows], truth)
     space = make_space(p.robot)
     si = ob.SpaceInformation(space)
     _, write = make_converters(p.robot)
@@ -432,7 +431,7 @@ def test_fast_lookups_agree_with_labels_on_faces_and_corners(prob, res):
     in_box = np.all((Q >= grid.lower) & (Q <= grid.upper) | grid.wraps, axis=1)
     for q, t in zip(np.array(rows)[in_box][:6000], truth[in_box][:6000]):
         write(q.tolist(), state)
-        assert not (inner.isValid(state) and t != FREE) and not (not outer.isValid(state) and t != OCC)
+        assert inner.isValid(state) == (t == FREE) and outer.isValid(state) == (t != OCC)
 
 
 @pytest.mark.parametrize("prob,res,count", [("seed_2r", 16, 500), ("three_link", 8, 250)])
@@ -658,10 +657,11 @@ def test_plans_across_the_seam_are_collision_free_for_every_map_kind(tmp_path, m
     p = load_problem("configs/problems/seed_2r.yaml")
     oracle = ExactDistance(p.robot, p.scene, "planar")
     crossed = 0
-    for method in ("grid", "tree", "samples"):
+    for method in ("grid", "tree", "covering"):
         for planner, simplify in (("RRTConnect", True), ("PRM", False), ("RRT", True)):
-            res = plan(p, approx="inner", method=method, planner=planner, seed=1, time=2.0,
-                       simplify=simplify, resolution=64 if method == "grid" else None)
+            options = MapOptions(method=method, resolution=64 if method == "grid" else None)
+            res = plan(p, approx="inner", map_options=options, planner=planner, seed=1, time=2.0,
+                       simplify=simplify)
             assert res.found and res.verification.certified, (method, planner)
             W = res.path
             assert min(dense_min_distance(oracle, a, b) for a, b in zip(W[:-1], W[1:])) > 0
@@ -678,7 +678,7 @@ def test_plan_and_install_refuse_a_map_of_another_scene_or_robot(tmp_path, monke
     from ompl import geometric as og
 
     import cspace_ompl.ompl as cso
-    from cspace_ompl.errors import PlanningError
+    from cspace_ompl.errors import MapMismatch
     from cspace_ompl.planning import plan
 
     monkeypatch.setenv("CSPACE_OMPL_CACHE", str(tmp_path))
@@ -686,17 +686,17 @@ def test_plan_and_install_refuse_a_map_of_another_scene_or_robot(tmp_path, monke
     empty = UniformGrid.build(certifier(ExactDistance(p.robot, Scene((), planar=True), "planar")), 32)
     for motion in ("certified", "walk"):
         for planner in ("RRTstar", "RRT"):
-            with pytest.raises(PlanningError, match="another scene"):
+            with pytest.raises(MapMismatch, match="another scene"):
                 plan(p, approx="inner", map=empty, motion=motion, planner=planner, time=0.5)
-    with pytest.raises(PlanningError, match="another scene"):
+    with pytest.raises(MapMismatch, match="another scene"):
         cso.install(og.SimpleSetup(make_space(p.robot)), p, map=empty)
     (tmp_path / "long.yaml").write_text("type: planar_arm\nlinks: [1.0, 0.8]\nradius: 0.0\ncontinuous: true\n")
     other = load_robot(str(tmp_path / "long.yaml"))  # same joint names, longer forearm
     foreign = UniformGrid.build(certifier(ExactDistance(other, p.scene, "planar")), 32)
-    with pytest.raises(PlanningError, match="another robot"):
+    with pytest.raises(MapMismatch, match="another robot"):
         plan(p, approx="inner", map=foreign, time=0.5)
     ok = UniformGrid.build(certifier(ExactDistance(p.robot, p.scene, "planar")), 32)
-    assert plan(p, approx="inner", map=ok, time=1.0, resolution=32).found  # the right map works
+    assert plan(p, approx="inner", map=ok, time=1.0).found  # the right map works
 
 
 # ============================================================================ hypothesis search

@@ -11,7 +11,7 @@ import pytest
 
 from cspace_ompl.distance import ExactDistance
 from cspace_ompl.errors import ConfigError
-from cspace_ompl.maps.build import make_certifier
+from cspace_ompl.maps.cells import make_certifier
 from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene

@@ -1,4 +1,4 @@
-"""Building maps: one entry point for grids, trees and sample coverings, resumable from checkpoints.
+"""Building maps: one entry point for every map kind, resumable from checkpoints.
 
 :func:`build_map` makes the certifier (exact distance + displacement bound), starts the map, and
 calls ``build_step`` in chunks of a fraction of a second each. With ``checkpoint`` set it writes
@@ -10,24 +10,21 @@ equals an uninterrupted one bit for bit.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
-import os
-import re
 import sys
 import time
 from pathlib import Path
 from typing import Any, TextIO
 
 from ..errors import ConfigError, MapMismatch
-from .cells import CertifiedMap
+from .base import CertifiedMap
+from .cells import make_certifier
 from .io import _jsonable, load_map, provenance_for, save_map
+from .registry import map_class
 
 logger = logging.getLogger(__name__)
-
-METHODS = ("grid", "tree", "samples")
 
 #: Seconds between two checkpoint writes.
 CHECKPOINT_EVERY = 5.0
@@ -103,56 +100,6 @@ def _fmt_seconds(s: float) -> str:
     return f"{h}:{m:02d}:{sec:02d}" if h else f"{m:02d}:{sec:02d}"
 
 
-# ============================================================================ starting maps
-def method_params(robot, method: str, *, resolution=None, r_min=None, samples=None, budget=None,
-                  seed: int = 0) -> dict[str, Any]:
-    """The parameters that define a build (stored in provenance, compared on resume).
-
-    Defaults are filled in here, so the same request always yields the same parameters.
-    """
-    if method == "grid":
-        from .grid import default_resolution
-
-        res = default_resolution(robot.n) if resolution is None else resolution
-        if isinstance(res, (int, float)) or (hasattr(res, "ndim") and getattr(res, "ndim") == 0):
-            res = [int(res)] * robot.n
-        return {"resolution": [int(x) for x in res]}
-    if method == "tree":
-        return {"r_min": r_min, "budget": budget, "initial_resolution": resolution}
-    if method == "samples":
-        return {"samples": samples, "sequence": "halton", "seed": int(seed), "budget": budget}
-    raise ConfigError("<argument>", "method", f"unknown method {method!r}; valid: {', '.join(METHODS)}")
-
-
-def start_map(certifier, method: str, params: dict[str, Any]) -> CertifiedMap:
-    """``Map.start(certifier, ...)`` for the method with the parameters of :func:`method_params`."""
-    if method == "grid":
-        from .grid import UniformGrid
-
-        return UniformGrid.start(certifier, resolution=params["resolution"])
-    if method == "tree":
-        from .tree import CellTree
-
-        kwargs = {k: v for k, v in params.items() if v is not None}
-        return CellTree.start(certifier, **kwargs)
-    if method == "samples":
-        from .covering import SampleCovering
-
-        kwargs = {k: v for k, v in params.items() if v is not None}
-        return SampleCovering.start(certifier, **kwargs)
-    raise ConfigError("<argument>", "method", f"unknown method {method!r}; valid: {', '.join(METHODS)}")
-
-
-def make_certifier(robot, scene, bound: str = "link", backend: str | None = None):
-    """Exact distance (``backend``) + displacement bound (``bound``) for a robot and scene."""
-    from ..bounds import DisplacementBound
-    from ..distance import ExactDistance
-    from .cells import Certifier
-
-    distance = ExactDistance(robot, scene, backend)
-    return Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound))
-
-
 # ============================================================================ building
 def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: float | None = None,
               samples: int | None = None, budget: int | None = None, bound: str = "link",
@@ -163,8 +110,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
 
     Args:
         robot, scene: What to map.
-        method: ``"grid"`` (uniform grid), ``"tree"`` (adaptive cell tree) or ``"samples"``
-            (sample covering).
+        method: A map kind (:mod:`cspace_ompl.maps.registry`): ``"grid"`` (uniform grid),
+            ``"tree"`` (adaptive cell tree) or ``"covering"`` (sample covering).
         resolution: Grid cells per joint (int or one per joint); for trees the initial resolution.
         r_min: Tree: weighted cell radius sum_j w_j delta_j [m] below which an UNKNOWN cell is not split.
         samples: Covering: number of samples.
@@ -184,11 +131,10 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
     """
     from ..distance import default_backend_name
 
-    if method not in METHODS:
-        raise ConfigError("<argument>", "method", f"unknown method {method!r}; valid: {', '.join(METHODS)}")
+    cls = map_class(method)
     backend = backend or default_backend_name(robot)
-    params = method_params(robot, method, resolution=resolution, r_min=r_min, samples=samples,
-                           budget=budget, seed=seed)
+    params = cls.build_params(robot, resolution=resolution, r_min=r_min, samples=samples,
+                              budget=budget, seed=seed)
     prov = provenance_for(robot, scene, method, params, bound, backend)
     checkpoint = Path(checkpoint) if checkpoint is not None else None
 
@@ -201,7 +147,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
     elif resume and checkpoint is not None:
         logger.info("no checkpoint at %s: starting a new build", checkpoint)
     if m is None:
-        m = start_map(make_certifier(robot, scene, bound, backend), method, params)
+        m = cls.from_params(make_certifier(robot, scene, bound, backend), params)
 
     bar = ProgressBar(f"{method} {robot.name}", enabled=progress)
     step = int(chunk) if chunk else 256
@@ -255,28 +201,4 @@ def _check_same_build(found: dict, expected: dict) -> None:
                           json.dumps(got, sort_keys=True))
 
 
-# ============================================================================ cache
-def cache_dir() -> Path:
-    """``$CSPACE_OMPL_CACHE``, else ``~/.cache/cspace_ompl``."""
-    env = os.environ.get("CSPACE_OMPL_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "cspace_ompl"
-
-
-def default_map_path(problem, method: str, params: dict[str, Any]) -> Path:
-    """Cache path of the map of ``problem`` built by ``method`` with ``params``.
-
-    The name holds the problem name (for people) and a hash of what determines the map: the
-    robot's and scene's content hashes, the planning joints, the method and every parameter
-    (pass bound and backend in ``params`` too, they change the map).
-    """
-    robot, scene = problem.robot, problem.scene
-    key = json.dumps({"robot": robot.content_hash(), "scene": scene.content_hash(),
-                      "joints": list(robot.joint_names), "method": method,
-                      "params": _jsonable(params)}, sort_keys=True)
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", str(getattr(problem, "name", "") or robot.name))
-    return cache_dir() / f"{name}-{method}-{digest}.npz"
-
-
-__all__ = ["CHECKPOINT_EVERY", "METHODS", "ProgressBar", "build_map", "cache_dir",
-           "default_map_path", "make_certifier", "method_params", "start_map"]
+__all__ = ["CHECKPOINT_EVERY", "ProgressBar", "build_map"]

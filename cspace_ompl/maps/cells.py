@@ -5,15 +5,14 @@ Every map kind (uniform grid, adaptive tree, sample covering) shares:
 * :class:`Label` with fixed stored integers (0 = UNKNOWN, 1 = FREE, 2 = OCCUPIED; the published
   cell-file format depends on them);
 * :class:`Certifier`: exact distances at cell centres + a :class:`~cspace_ompl.bounds.DisplacementBound`
-  -> certified labels (proofs in :mod:`cspace_ompl.bounds`);
-* :class:`CertifiedMap`: the one query API (``label``, ``labels``, ``is_free_inner``,
-  ``is_free_outer``, ``clearance``, ``volume_fractions``, ``queries``).
+  -> certified labels (proofs in :mod:`cspace_ompl.bounds`).
+
+The map contract itself (:class:`~cspace_ompl.maps.base.CertifiedMap`) is in :mod:`.base`.
 """
 
 from __future__ import annotations
 
 import enum
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,56 +131,10 @@ class Certifier:
         labels[rows[occ]] = OCCUPIED
 
 
-class CertifiedMap(ABC):
-    """The query API shared by grids, trees and coverings.
-
-    Configurations are planning coordinates (n,) or (m, n); continuous joints are wrapped into
-    [-pi, pi) before lookup. A configuration outside the map's box is UNKNOWN.
-    """
-
-    robot = None  # set by subclasses
-
-    @abstractmethod
-    def labels(self, Q: np.ndarray) -> np.ndarray:
-        """Labels (m,) uint8 of configurations Q (m, n)."""
-
-    @abstractmethod
-    def clearances(self, Q: np.ndarray) -> np.ndarray:
-        """Certified lower bound [m] on workspace distance at each configuration (m,); -inf where
-        nothing is certified."""
-
-    @abstractmethod
-    def volume_fractions(self) -> VolumeFractions:
-        """Certified free / occupied / unknown fractions of the box and the queries spent."""
-
-    @property
-    @abstractmethod
-    def queries(self) -> int:
-        """Distance queries spent so far."""
-
-    def label(self, q: np.ndarray) -> Label:
-        return Label(int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]))
-
-    def clearance(self, q: np.ndarray) -> float:
-        return float(self.clearances(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
-
-    def is_free_inner(self, q: np.ndarray) -> bool:
-        """True when q is certified collision-free (inside the inner approximation)."""
-        return self.label(q) == Label.FREE
-
-    def is_free_outer(self, q: np.ndarray) -> bool:
-        """True unless q is certified in collision (inside the outer approximation)."""
-        return self.label(q) != Label.OCCUPIED
-
-    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """True when every point of the segment qa -> qb (the short way round on continuous
-        joints) lies in FREE cells: exact traversal of the cells it passes through, no sampling."""
-        raise NotImplementedError(f"{type(self).__name__} has no segment walk")
-
-    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """True when no point of the segment qa -> qb lies in an OCCUPIED cell (exact traversal)."""
-        raise NotImplementedError(f"{type(self).__name__} has no segment walk")
-
-    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The map's cells as ``(lower (m, n), upper (m, n), label (m,) uint8)`` (cell export)."""
-        raise NotImplementedError(f"{type(self).__name__} has no cells")
+def make_certifier(robot, scene, bound: str = "link", backend: str | None = None,
+                   distance: ExactDistance | None = None) -> Certifier:
+    """Exact distance (``backend``, or an existing ``distance`` object for this robot and scene)
+    + displacement bound of kind ``bound`` for a robot and scene."""
+    if distance is None:
+        distance = ExactDistance(robot, scene, backend)
+    return Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound))

@@ -75,8 +75,9 @@ from scipy.spatial import cKDTree
 
 from ..errors import ConfigError, MapFileError, MapMismatch
 from ..robot import WRAP_LIMIT
-from .cells import CertifiedMap, Certifier, Label, VolumeFractions
-from .tree import _CLIP_SLACK, _need, check_identity, clip_to_box, map_identity, segment_pieces
+from ._geometry import CLIP_SLACK, TWO_PI, clip_to_box, segment_pieces
+from .base import CertifiedMap, MapIdentity, check_identity, require
+from .cells import Certifier, Label, VolumeFractions
 
 log = logging.getLogger(__name__)
 
@@ -93,8 +94,6 @@ _RECENT = 2
 
 #: Relative shrink of inscribed boxes (closed box inside the open ball).
 _INSCRIBED_SHRINK = 1e-9
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -168,7 +167,7 @@ class SampleCovering(CertifiedMap):
     20x a distance query, while batched builds pay ~0.12 ms per colliding sample and use them).
     """
 
-    kind = "samples"
+    kind = "covering"
 
     # ------------------------------------------------------------------ construction
     def __init__(self, certifier: Certifier, *, samples: int = 0, sequence: str = "halton",
@@ -205,9 +204,27 @@ class SampleCovering(CertifiedMap):
                    skip_covered=skip_covered, round_size=round_size, budget=budget, lazy=False)
 
     @classmethod
-    def lazy(cls, certifier: Certifier) -> "SampleCovering":
-        """An empty covering that grows by :meth:`query_or_add` (and by lookups)."""
+    def lazy(cls, certifier: Certifier, **options) -> "SampleCovering":
+        """An empty covering that grows by :meth:`query_or_add` (and by lookups).
+
+        Ball radii come from the distances: options such as ``r_min`` do not apply and are
+        ignored.
+        """
         return cls(certifier, samples=0, lazy=True)
+
+    @classmethod
+    def build_params(cls, robot, *, resolution=None, r_min=None, samples=None, budget=None,
+                     seed: int = 0) -> dict:
+        """``samples``, ``sequence`` (Halton), ``seed`` and ``budget`` (None: the defaults of
+        :meth:`start`)."""
+        return {"samples": samples, "sequence": "halton", "seed": int(seed), "budget": budget}
+
+    @classmethod
+    def from_params(cls, certifier: Certifier, params) -> "SampleCovering":
+        return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
+
+    def describe_resolution(self) -> str:
+        return f"{self._N} samples"
 
     def _setup(self, certifier, sequence, seed, skip_covered, round_size, budget, lazy) -> None:
         robot = certifier.robot
@@ -258,14 +275,14 @@ class SampleCovering(CertifiedMap):
         self._zero = np.flatnonzero(self._rho <= 0.0)
         self._inv_rho = 1.0 / self._rho[self._pos]
         self._de_idx = np.flatnonzero(self._depth_exact)
-        witness = getattr(certifier, "witness", None)
+        witness = certifier.witness
         self._wit_pairs = None
         if witness is not None:
             wp = np.asarray(witness.supported, dtype=bool) & ~self._depth_exact
-            wp &= np.asarray(witness.cap) > getattr(certifier, "witness_tol", self._tol)
+            wp &= np.asarray(witness.cap) > certifier.witness_tol
             if wp.any():
                 self._wit_pairs = wp
-        self._wit_tol = float(getattr(certifier, "witness_tol", self._tol))
+        self._wit_tol = float(certifier.witness_tol)
         s = self.weights
         self._scale = s
         span = (self.upper - self.lower) * s
@@ -741,7 +758,7 @@ class SampleCovering(CertifiedMap):
             return False  # a non-finite or unwrappable end: nothing to vouch for
         for a, d, t0, t1 in segment_pieces(self.robot, qa, qb):
             lo_t, hi_t = clip_to_box(a, d, t0, t1, self.lower, self.upper, self._wraps)
-            if lo_t > t0 + _CLIP_SLACK or hi_t < t1 - _CLIP_SLACK:
+            if lo_t > t0 + CLIP_SLACK or hi_t < t1 - CLIP_SLACK:
                 return False
             t = t0
             while True:
@@ -907,7 +924,7 @@ class SampleCovering(CertifiedMap):
             "next_candidate": np.array(self._next_sample),
             "round_todo": self._round_todo.astype(np.int64),
         }
-        out.update(map_identity(self.certifier))
+        out.update(self.identity().to_arrays())
         return out
 
     @classmethod
@@ -916,32 +933,30 @@ class SampleCovering(CertifiedMap):
 
         Raises:
             MapFileError: a field is missing or inconsistent.
-            MapMismatch: built for another robot, scene, bound, or a looser backend tolerance.
+            MapMismatch: built for another robot, scene or bound.
         """
-        if str(_need(arrays, "kind")) != cls.kind:
-            raise MapFileError(f"expected a map of kind {cls.kind!r}, found {str(arrays['kind'])!r}")
-        check_identity(arrays, certifier)
+        check_identity(MapIdentity.from_arrays(arrays), MapIdentity.of(certifier))
         self = cls.__new__(cls)
-        self._setup(certifier, str(_need(arrays, "sequence")), int(_need(arrays, "seed")),
-                    bool(_need(arrays, "skip_covered")), int(_need(arrays, "round_size")),
-                    None if int(_need(arrays, "budget")) < 0 else int(_need(arrays, "budget")),
-                    bool(_need(arrays, "refining")))
+        self._setup(certifier, str(require(arrays, "sequence")), int(require(arrays, "seed")),
+                    bool(require(arrays, "skip_covered")), int(require(arrays, "round_size")),
+                    None if int(require(arrays, "budget")) < 0 else int(require(arrays, "budget")),
+                    bool(require(arrays, "refining")))
         if not np.array_equal(np.asarray(arrays["weights"]), self.weights):
             raise MapMismatch("bound weights", repr(self.weights.tolist()),
                               repr(np.asarray(arrays["weights"]).tolist()))
-        C = np.asarray(_need(arrays, "centres"), dtype=np.float64).reshape(-1, self.n)
+        C = np.asarray(require(arrays, "centres"), dtype=np.float64).reshape(-1, self.n)
         N = C.shape[0]
         self._reserve(max(1024, 2 * N))
         self._N = N
         self._C[:N] = C
         for key, name in (("radius", "_r"), ("label", "_lab"), ("margin", "_margin")):
-            v = np.asarray(_need(arrays, key))
+            v = np.asarray(require(arrays, key))
             if v.shape != (N,):
                 raise MapFileError(f"{key} has shape {v.shape}, expected ({N},)")
             getattr(self, name)[:N] = v
-        self._samples = np.asarray(_need(arrays, "candidates"), dtype=np.float64).reshape(-1, self.n)
-        self._next_sample = int(_need(arrays, "next_candidate"))
-        self._round_todo = np.asarray(_need(arrays, "round_todo"), dtype=np.int64)
+        self._samples = np.asarray(require(arrays, "candidates"), dtype=np.float64).reshape(-1, self.n)
+        self._next_sample = int(require(arrays, "next_candidate"))
+        self._round_todo = np.asarray(require(arrays, "round_todo"), dtype=np.int64)
         self._rebuild()
         return self
 

@@ -56,7 +56,9 @@ import numpy as np
 
 from ..errors import ConfigError, MapFileError, MapMismatch
 from ..robot import WRAP_LIMIT
-from .cells import Certifier, CertifiedMap, Label, VolumeFractions
+from ._geometry import TWO_PI
+from .base import CertifiedMap, MapIdentity, check_identity
+from .cells import Certifier, Label, VolumeFractions
 
 logger = logging.getLogger(__name__)
 
@@ -77,7 +79,6 @@ TIE = 1e-10
 LONG_SEGMENT = 48
 
 _U, _F, _O = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCUPIED)
-_TWO_PI = 2.0 * math.pi
 
 
 def _combine(labels: Sequence[int]) -> int:
@@ -139,7 +140,7 @@ class UniformGrid(CertifiedMap):
              int(self.strides[j]))
             for j in range(n)
         )
-        self._scalar = None  # compiled scalar lookup, see label_of
+        self._scalar: dict = {}  # compiled scalar lookups by item access, see point_lookup
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -187,6 +188,19 @@ class UniformGrid(CertifiedMap):
                    margins, 0, batch)
 
     @classmethod
+    def build_params(cls, robot, *, resolution=None, r_min=None, samples=None, budget=None,
+                     seed: int = 0) -> dict:
+        """``{"resolution": [N_1, ..., N_n]}`` (default :func:`default_resolution`)."""
+        res = default_resolution(robot.n) if resolution is None else resolution
+        if np.ndim(res) == 0:
+            res = [res] * robot.n
+        return {"resolution": [int(x) for x in res]}
+
+    @classmethod
+    def from_params(cls, certifier: Certifier, params) -> "UniformGrid":
+        return cls.start(certifier, resolution=params["resolution"])
+
+    @classmethod
     def build(cls, certifier: Certifier, resolution: int | Sequence[int] | None = None,
               batch: int = DEFAULT_BATCH) -> "UniformGrid":
         """Start and finish a grid in one call."""
@@ -220,6 +234,10 @@ class UniformGrid(CertifiedMap):
     @property
     def complete(self) -> bool:
         return self.next_cell >= self.total
+
+    def describe_resolution(self) -> str:
+        res = self.resolution
+        return str(int(res[0])) if np.all(res == res[0]) else "x".join(str(int(v)) for v in res)
 
     # ------------------------------------------------------------------ geometry of cells
     def cell_index(self, flat: np.ndarray) -> np.ndarray:
@@ -317,24 +335,34 @@ class UniformGrid(CertifiedMap):
         bound as a local (about 0.3 us for two joints); it reads the live label array through a
         memoryview, so in-place label changes are seen at once.
         """
-        fn = self._scalar
-        if fn is None:
-            fn = self._scalar = self._compile_scalar()
-        return fn(q)
+        return self.point_lookup()(q)
 
-    def scalar_label_fn(self):
-        """The compiled scalar lookup itself, ``fn(q) -> int`` (skips one method call per state)."""
-        if self._scalar is None:
-            self._scalar = self._compile_scalar()
-        return self._scalar
+    def point_lookup(self, *, refine: bool = False, item: str = ""):
+        """The compiled scalar lookup of :meth:`label_of` itself, ``f(q) -> int`` (a grid never
+        refines: ``refine`` changes nothing). This is the one grid lookup: the validity checkers
+        call it per state, ``labels`` / ``label`` give the same answers. ``item`` (``""`` or
+        ``".value"``) is how coordinate j is read from q: ``q[j]`` or ``q[j].value`` (an OMPL
+        state of SO2 components, read without a conversion)."""
+        fn = self._scalar.get(item)
+        if fn is None:
+            fn = self._scalar[item] = self._compile_scalar(item)
+        return fn
+
+    def cell_of(self, q: Sequence[float]) -> tuple[int, ...]:
+        """Integer coordinates of the floor cell holding q (the primary cell of the lookup,
+        module docstring), or ValueError when q is outside the box."""
+        primary, _extra = self._candidates(np.asarray(q, dtype=np.float64).reshape(1, -1))
+        if primary[0] < 0:
+            raise ValueError(f"configuration {list(q)} is outside the grid's box")
+        return tuple(int(k) for k in self.cell_index(primary)[0])
 
     def _slow_label(self, q: Sequence[float]) -> int:
         return int(self.labels(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
 
-    def _compile_scalar(self):
-        """Build the unrolled scalar lookup (see :meth:`label_of`).
+    def _compile_scalar(self, item: str = ""):
+        """Build the unrolled scalar lookup (see :meth:`label_of`, :meth:`point_lookup`).
 
-        Per joint: the value as a Python float (a numpy float32 would otherwise make the
+        Per joint: the value ``q[j]`` + ``item`` as a Python float (a numpy float32 would otherwise make the
         arithmetic float32, which misplaces q by up to ~1e-5 cells); continuous joints: outside
         +-WRAP_LIMIT (or NaN) -> UNKNOWN, then wrap; ``t = (x - a) / h``; outside
         [-NEAR, N + NEAR] (or NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the general lookup with the
@@ -344,24 +372,28 @@ class UniformGrid(CertifiedMap):
         """
         env: dict[str, object] = {"_lab": memoryview(self.labels_flat), "_slow": self._slow_label,
                                   "_floor": math.floor, "_near": self.near,
-                                  "_hi": 1.0 - self.near, "_PI": math.pi, "_TP": _TWO_PI,
+                                  "_hi": 1.0 - self.near, "_PI": math.pi, "_TP": TWO_PI,
                                   "_float": float, "_WL": WRAP_LIMIT}
-        body = []
+        if item not in ("", ".value"):
+            raise ValueError(f"item access must be '' or '.value', got {item!r}")
+        raw = ", ".join(f"x{j}" for j in range(self.n)) + ("," if self.n == 1 else "")
+        body = [f"    x{j} = _float(q[{j}]{item})" for j in range(self.n)]
         for j, (wrap, a, h, N, stride) in enumerate(self._dims):
             env.update({f"_a{j}": a, f"_h{j}": h, f"_l{j}": -self.near, f"_u{j}": N + self.near,
                         f"_s{j}": stride})
-            body.append(f"    x = _float(q[{j}])")
+            x = f"x{j}"
             if wrap:
-                body += ["    if not -_WL <= x <= _WL:",
+                body += [f"    if not -_WL <= {x} <= _WL:",
                          "        return 0",
-                         "    x = (x + _PI) % _TP - _PI"]
-            body += [f"    t = (x - _a{j}) / _h{j}",
+                         f"    w = ({x} + _PI) % _TP - _PI"]
+                x = "w"
+            body += [f"    t = ({x} - _a{j}) / _h{j}",
                      f"    if not (_l{j} <= t <= _u{j}):",
                      "        return 0",
                      f"    k{j} = _floor(t)",
                      f"    f = t - k{j}",
                      "    if f < _near or f > _hi:",
-                     "        return _slow(q)"]
+                     f"        return _slow(({raw}))"]
         index = " + ".join(f"k{j} * _s{j}" for j in range(self.n))
         args = ", ".join(f"{k}={k}" for k in env)
         src = f"def label_of(q, {args}):\n" + "\n".join(body) + f"\n    return _lab[{index}]\n"
@@ -416,8 +448,8 @@ class UniformGrid(CertifiedMap):
                 if not (-WRAP_LIMIT <= x <= WRAP_LIMIT and -WRAP_LIMIT <= y <= WRAP_LIMIT):
                     return None
                 if not -pi <= d <= pi:
-                    d = (d + pi) % _TWO_PI - pi
-                x = (x + pi) % _TWO_PI - pi
+                    d = (d + pi) % TWO_PI - pi
+                x = (x + pi) % TWO_PI - pi
             t0.append((x - a) / h)
             dt.append(d / h)
         return t0, dt
@@ -673,6 +705,7 @@ class UniformGrid(CertifiedMap):
             "batch": np.array(self.batch, dtype=np.int64),
             "inflation": np.array(self.inflation, dtype=np.float64),
             "joint_names": np.array(self.robot.joint_names, dtype=np.str_),
+            **self.identity().to_arrays(),
         }
 
     @classmethod
@@ -684,6 +717,7 @@ class UniformGrid(CertifiedMap):
             raise MapFileError(f"grid map is missing arrays: {', '.join(missing)}")
         if certifier is None:
             raise MapFileError("a grid needs the robot's certifier to be rebuilt")
+        check_identity(MapIdentity.from_arrays(arrays), MapIdentity.of(certifier))
         robot = certifier.robot
         res = np.asarray(arrays["resolution"])
         if res.dtype.kind not in "iu" or res.shape != (robot.n,) or np.any(res < 1):
@@ -706,8 +740,6 @@ class UniformGrid(CertifiedMap):
         if not 0 <= next_cell <= total:
             raise MapFileError(f"grid build position {next_cell} is outside 0..{total}")
         bound_kind = str(arrays["bound_kind"])
-        if bound_kind != certifier.bound.kind:
-            raise MapMismatch("bound", bound_kind, certifier.bound.kind)
         batch = int(arrays["batch"]) if "batch" in arrays else DEFAULT_BATCH
         inflation = float(arrays["inflation"]) if "inflation" in arrays else INFLATION
         if not 0.0 < inflation < 1e-3:

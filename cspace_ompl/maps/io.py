@@ -7,7 +7,8 @@ including unfinished build work so a build can resume), plus
   and content hash, scene hash, planning joints, fixed joint values, bound, backend, method
   parameters, library versions, creation time, and ``complete`` (False for build checkpoints);
 * ``format_version``: 0-d int64, currently :data:`FORMAT_VERSION`;
-* ``kind``: 0-d unicode, ``"grid"``, ``"tree"`` or ``"samples"``.
+* ``kind``: 0-d unicode, a name of :mod:`cspace_ompl.maps.registry` (``"grid"``, ``"tree"``,
+  ``"covering"``; files written by 0.1.0 call coverings ``"samples"``, still read).
 
 Files are read with ``np.load(..., allow_pickle=False)``: loading a map never executes code, and a
 file holding an object array is refused. Files are written atomically (a temporary file in the
@@ -32,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import CSpaceError, MapFileError, MapMismatch
+from ..errors import ConfigError, CSpaceError, MapFileError, MapMismatch
 from ..io_util import atomic_save_npz
-from .cells import CertifiedMap
+from .base import CertifiedMap, MapIdentity, check_identity
+from .registry import map_class
 
 logger = logging.getLogger(__name__)
 
@@ -94,13 +96,14 @@ def provenance_for(robot, scene, method: str, params: dict, bound: str,
     Args:
         robot: The robot (its ``content_hash()`` covers the model, planning joints and fixed values).
         scene: The scene (``content_hash()`` of the obstacle geometry).
-        method: ``"grid"``, ``"tree"`` or ``"samples"``.
+        method: The map kind (:mod:`cspace_ompl.maps.registry`).
         params: The method's parameters (JSON-able after numpy conversion).
         bound: Displacement bound kind.
         backend: Distance backend name (None: the robot's default backend).
 
     Returns:
-        A JSON-able dict; :func:`load_map` checks ``robot_hash``, ``scene_hash`` and ``joints``.
+        A JSON-able dict; :func:`load_map` checks ``robot_hash``, ``scene_hash``, ``joints`` and
+        ``bound`` (:class:`~cspace_ompl.maps.base.MapIdentity`).
     """
     from ..distance import default_backend_name
 
@@ -108,7 +111,7 @@ def provenance_for(robot, scene, method: str, params: dict, bound: str,
         "robot": robot.name,
         "robot_hash": robot.content_hash(),
         "scene_hash": scene.content_hash(),
-        "scene_source": getattr(scene, "source", ""),
+        "scene_source": scene.source,
         "joints": list(robot.joint_names),
         "q_fixed": [float(x) for x in np.asarray(robot.q_fixed, dtype=np.float64)],
         "bound": bound,
@@ -205,35 +208,6 @@ def read_provenance(arrays: dict[str, np.ndarray], path: str | Path = "<map>") -
     return prov
 
 
-def check_provenance(prov: dict, robot, scene) -> None:
-    """Refuse a map built for another robot, joint selection or scene (:class:`MapMismatch`)."""
-    joints = list(robot.joint_names)
-    if prov.get("joints") != joints:
-        raise MapMismatch("planning joints", ", ".join(joints), ", ".join(map(str, prov.get("joints") or [])))
-    if prov.get("robot_hash") != robot.content_hash():
-        raise MapMismatch("robot", f"{robot.name} ({robot.content_hash()})",
-                          f"{prov.get('robot')} ({prov.get('robot_hash')})")
-    if prov.get("scene_hash") != scene.content_hash():
-        raise MapMismatch("scene", scene.content_hash(), str(prov.get("scene_hash")))
-
-
-def map_class(kind: str):
-    """The map class of a stored ``kind`` (imported lazily)."""
-    if kind == "grid":
-        from .grid import UniformGrid
-
-        return UniformGrid
-    if kind == "tree":
-        from .tree import CellTree
-
-        return CellTree
-    if kind == "samples":
-        from .covering import SampleCovering
-
-        return SampleCovering
-    raise MapFileError(f"unknown map kind {kind!r}; valid: grid, tree, samples")
-
-
 def load_map(path: str | Path, problem=None, robot=None, scene=None,
              backend: str | None = None) -> CertifiedMap:
     """Load a map file for a robot and scene, refusing one built for anything else.
@@ -254,9 +228,8 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         MapFileError: unreadable, truncated or corrupt file, pickled content, unknown kind.
         MapMismatch: the map was built for another robot, joint selection or scene.
     """
-    from ..bounds import DisplacementBound
-    from ..distance import BACKENDS, ExactDistance
-    from .cells import Certifier
+    from ..distance import BACKENDS
+    from .cells import make_certifier
 
     if problem is not None:
         robot = robot if robot is not None else problem.robot
@@ -267,9 +240,14 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         recorded = _recorded_problem(prov, path)
         robot = robot if robot is not None else recorded.robot
         scene = scene if scene is not None else recorded.scene
-    check_provenance(prov, robot, scene)
-    kind = str(arrays["kind"])  # kept: the map classes check it too
-    cls = map_class(kind)
+    check_identity(MapIdentity.from_provenance(prov), MapIdentity.for_problem(robot, scene),
+                   str(path))
+    kind = str(arrays["kind"])
+    try:
+        cls = map_class(kind)
+    except ConfigError as exc:
+        raise MapFileError(f"{path}: {exc.why}") from exc
+    arrays["kind"] = np.array(cls.kind)  # a legacy kind name becomes today's
     arrays.pop("provenance")
     arrays.pop("format_version")
     bound_kind = str(arrays["bound_kind"]) if "bound_kind" in arrays else prov.get("bound", "link")
@@ -277,15 +255,17 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
     if backend not in BACKENDS:
         logger.warning("%s: stored backend %r unknown; using the robot's default", path, backend)
         backend = None
-    distance = ExactDistance(robot, scene, backend)
-    certifier = Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound_kind))
+    certifier = make_certifier(robot, scene, bound_kind, backend)
     try:
         m = cls.from_arrays(arrays, certifier)
-    except (MapFileError, MapMismatch):
+    except MapMismatch as exc:
+        raise MapMismatch(exc.what, exc.expected, exc.found, source=str(path)) from exc
+    except MapFileError:
         raise
     except (KeyError, ValueError, TypeError, IndexError) as exc:
         raise MapFileError(f"{path}: inconsistent {kind} map ({type(exc).__name__}: {exc})") from exc
     m.provenance = prov
+    m.source = str(path)
     return m
 
 
@@ -339,6 +319,5 @@ def load_cells(path: str | Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-__all__ = ["CELLS_FORMAT", "FORMAT_VERSION", "check_provenance", "export_cells", "library_versions",
-           "load_cells", "load_map", "map_class", "provenance_for", "read_arrays", "read_provenance",
-           "save_map"]
+__all__ = ["CELLS_FORMAT", "FORMAT_VERSION", "export_cells", "library_versions", "load_cells",
+           "load_map", "provenance_for", "read_arrays", "read_provenance", "save_map"]

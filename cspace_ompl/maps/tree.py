@@ -63,7 +63,9 @@ import numpy as np
 
 from ..errors import ConfigError, MapFileError, MapMismatch
 from ..robot import WRAP_LIMIT
-from .cells import CertifiedMap, Certifier, Label, VolumeFractions
+from ._geometry import CLIP_SLACK, clip_to_box, segment_pieces, wrap_angle
+from .base import CertifiedMap, MapIdentity, check_identity, require
+from .cells import Certifier, Label, VolumeFractions
 
 log = logging.getLogger(__name__)
 
@@ -79,110 +81,6 @@ MAX_BATCH = 4096
 _BATCH_SLACK = 1e-9
 
 SPLITS = ("binary", "full")
-
-#: Segment parameters within this of a piece's ends count as the ends when clipping a segment to
-#: the box: a segment between two in-box configurations is inside the (convex) box, and only
-#: rounding of (limit - a) / d can put its computed clip a few ulps inside.
-_CLIP_SLACK = 1e-12
-
-TWO_PI = 2.0 * math.pi
-
-
-# ====================================================================== segments and wrap-around
-def segment_pieces(robot, qa: np.ndarray, qb: np.ndarray
-                   ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
-    """The segment qa -> qb (short way round on continuous joints) cut where it crosses +-pi.
-
-    Returns pieces ``(a, d, t0, t1)``: for t in [t0, t1] the configurations ``a + t d`` are the
-    segment's points with every continuous coordinate inside [-pi, pi] (``d`` is the same
-    ``robot.difference(qa, qb)`` for all pieces, ``a`` is ``wrap(qa)`` shifted by multiples of
-    2 pi on the joints already crossed). Zero-length pieces are dropped; the pieces cover [0, 1].
-    """
-    a = robot.wrap(np.asarray(qa, dtype=np.float64).reshape(-1))
-    d = robot.difference(a, np.asarray(qb, dtype=np.float64).reshape(-1))
-    wraps = robot.wraps
-    events: list[tuple[float, int, float]] = []
-    for j in np.flatnonzero(wraps):
-        dj, aj = float(d[j]), float(a[j])
-        if dj > 0.0:
-            t = (math.pi - aj) / dj
-            if t < 1.0:
-                events.append((t, int(j), -TWO_PI))
-        elif dj < 0.0:
-            t = (-math.pi - aj) / dj
-            if t < 1.0:
-                events.append((t, int(j), TWO_PI))
-    events.sort()
-    pieces = []
-    shift = np.zeros_like(a)
-    t_prev = 0.0
-    for t, j, s in events:
-        if t > t_prev:
-            pieces.append((a + shift, d, t_prev, t))
-        shift[j] += s
-        t_prev = max(t_prev, t)
-    if 1.0 > t_prev or not pieces:
-        pieces.append((a + shift, d, t_prev, 1.0))
-    return pieces
-
-
-def clip_to_box(a: np.ndarray, d: np.ndarray, t0: float, t1: float, lower: np.ndarray,
-                upper: np.ndarray, skip: np.ndarray) -> tuple[float, float]:
-    """Sub-interval of [t0, t1] where ``a + t d`` lies in the box on the joints not in ``skip``.
-
-    Returns (lo, hi) with lo > hi when the piece misses the box.
-    """
-    lo, hi = t0, t1
-    for j in range(a.shape[0]):
-        if skip[j]:
-            continue
-        aj, dj = float(a[j]), float(d[j])
-        if dj == 0.0:
-            if aj < lower[j] or aj > upper[j]:
-                return 1.0, 0.0
-            continue
-        ta, tb = (lower[j] - aj) / dj, (upper[j] - aj) / dj
-        if ta > tb:
-            ta, tb = tb, ta
-        lo, hi = max(lo, ta), min(hi, tb)
-    return lo, hi
-
-
-def _wrap_scalar(x: float) -> float:
-    return (x + math.pi) % TWO_PI - math.pi
-
-
-def map_identity(certifier: Certifier) -> dict[str, np.ndarray]:
-    """What a map was built for: robot and scene content hashes, bound kind, backend, tolerance."""
-    dist = certifier.distance
-    return {
-        "robot_hash": np.array(certifier.robot.content_hash()),
-        "scene_hash": np.array(dist.scene.content_hash()),
-        "bound_kind": np.array(certifier.bound.kind),
-        "backend": np.array(dist.name),
-        "tolerance": np.array(float(certifier.tol)),
-    }
-
-
-def check_identity(arrays: dict[str, np.ndarray], certifier: Certifier) -> None:
-    """Raise :class:`MapMismatch` when a stored map was built for something else.
-
-    A map certified with tolerance tol stays sound with any backend whose tolerance is <= tol.
-    """
-    mine = map_identity(certifier)
-    for key, what in (("robot_hash", "robot"), ("scene_hash", "scene"), ("bound_kind", "bound")):
-        if key in arrays and str(arrays[key]) != str(mine[key]):
-            raise MapMismatch(what, str(mine[key]), str(arrays[key]))
-    if "tolerance" in arrays and float(mine["tolerance"]) > float(arrays["tolerance"]):
-        raise MapMismatch("backend tolerance", f"<= {float(arrays['tolerance']):g} m",
-                          f"{float(mine['tolerance']):g} m ({mine['backend']})")
-
-
-def _need(arrays: dict[str, np.ndarray], key: str) -> np.ndarray:
-    if key not in arrays:
-        raise MapFileError(f"map arrays lack the field {key!r}")
-    return np.asarray(arrays[key])
-
 
 # ====================================================================== the tree
 class CellTree(CertifiedMap):
@@ -225,11 +123,24 @@ class CellTree(CertifiedMap):
                    budget=budget, lazy=False)
 
     @classmethod
-    def lazy(cls, certifier: Certifier, *, r_min: float = 0.01,
+    def lazy(cls, certifier: Certifier, *, r_min: float | None = None,
              initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> "CellTree":
-        """A tree that does no work up front: lookups and segment walks refine it on demand."""
-        return cls(certifier, r_min=r_min, initial_resolution=initial_resolution, split=split,
-                   budget=None, lazy=True)
+        """A tree that does no work up front: lookups and segment walks refine it on demand.
+
+        ``r_min`` [m]: None keeps the default 0.01.
+        """
+        return cls(certifier, r_min=0.01 if r_min is None else r_min,
+                   initial_resolution=initial_resolution, split=split, budget=None, lazy=True)
+
+    @classmethod
+    def build_params(cls, robot, *, resolution=None, r_min=None, samples=None, budget=None,
+                     seed: int = 0) -> dict:
+        """``r_min``, ``budget`` and ``initial_resolution`` (None: the defaults of :meth:`start`)."""
+        return {"r_min": r_min, "budget": budget, "initial_resolution": resolution}
+
+    @classmethod
+    def from_params(cls, certifier: Certifier, params) -> "CellTree":
+        return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
 
     def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy) -> None:
         robot = certifier.robot
@@ -527,7 +438,7 @@ class CellTree(CertifiedMap):
         for j in self._wrap_idx:
             if not -WRAP_LIMIT <= x[j] <= WRAP_LIMIT:
                 return None  # NaN, or too large to wrap exactly (robot.WRAP_LIMIT): UNKNOWN
-            x[j] = _wrap_scalar(x[j])
+            x[j] = wrap_angle(x[j])
         lo, hi = self._lower_l, self._upper_l
         for j in range(self.n):
             xj = x[j]
@@ -662,11 +573,11 @@ class CellTree(CertifiedMap):
                 if inner:
                     return False
                 continue
-            if inner and (lo_t > t0 + _CLIP_SLACK or hi_t < t1 - _CLIP_SLACK):
+            if inner and (lo_t > t0 + CLIP_SLACK or hi_t < t1 - CLIP_SLACK):
                 return False
-            if lo_t <= t0 + _CLIP_SLACK:
+            if lo_t <= t0 + CLIP_SLACK:
                 lo_t = t0
-            if hi_t >= t1 - _CLIP_SLACK:
+            if hi_t >= t1 - CLIP_SLACK:
                 hi_t = t1
             al, dl = a.tolist(), d.tolist()
             n = self.n
@@ -725,6 +636,9 @@ class CellTree(CertifiedMap):
     @property
     def node_count(self) -> int:
         return self._count
+
+    def describe_resolution(self) -> str:
+        return f"r_min {self.r_min:g} m"
 
     def volume_fractions(self) -> VolumeFractions:
         """Exact certified fractions (sums of leaf volumes) of the planning box."""
@@ -788,7 +702,7 @@ class CellTree(CertifiedMap):
             "next_root": np.array(self._next_root),
             "queries": np.array(self._queries),
         }
-        out.update(map_identity(self.certifier))
+        out.update(self.identity().to_arrays())
         return out
 
     @classmethod
@@ -797,35 +711,32 @@ class CellTree(CertifiedMap):
 
         Raises:
             MapFileError: a field is missing or inconsistent.
-            MapMismatch: the arrays were built for another robot, scene, bound or a looser
-                backend tolerance.
+            MapMismatch: the arrays were built for another robot, scene or bound.
         """
-        if str(_need(arrays, "kind")) != cls.kind:
-            raise MapFileError(f"expected a map of kind {cls.kind!r}, found {str(arrays['kind'])!r}")
-        check_identity(arrays, certifier)
+        check_identity(MapIdentity.from_arrays(arrays), MapIdentity.of(certifier))
         self = cls.__new__(cls)
-        budget = int(_need(arrays, "budget"))
-        self._setup(certifier, float(_need(arrays, "r_min")), _need(arrays, "initial_resolution"),
-                    str(_need(arrays, "split")), None if budget < 0 else budget,
-                    bool(_need(arrays, "refining")))
+        budget = int(require(arrays, "budget"))
+        self._setup(certifier, float(require(arrays, "r_min")), require(arrays, "initial_resolution"),
+                    str(require(arrays, "split")), None if budget < 0 else budget,
+                    bool(require(arrays, "refining")))
         if not np.array_equal(np.asarray(arrays["weights"]), self.weights):
             raise MapMismatch("bound weights", repr(self.weights.tolist()),
                               repr(np.asarray(arrays["weights"]).tolist()))
-        lo = np.asarray(_need(arrays, "node_lower"), dtype=np.float64)
+        lo = np.asarray(require(arrays, "node_lower"), dtype=np.float64)
         N = lo.shape[0]
         if lo.ndim != 2 or lo.shape[1] != self.n or N < self._n_roots:
             raise MapFileError(f"node_lower has shape {lo.shape}, expected (>= {self._n_roots}, {self.n})")
         self._reserve(max(2 * N, 1024))
         self._count = N
         self._lo[:N] = lo
-        self._hi[:N] = _need(arrays, "node_upper")
-        self._vol[:N] = _need(arrays, "node_volume")
-        self._margin[:N] = _need(arrays, "node_margin")
-        self._label[:N] = _need(arrays, "node_label")
-        self._cert[:N] = _need(arrays, "node_certified")
-        self._first[:N] = _need(arrays, "node_first_child")
-        self._dim[:N] = _need(arrays, "node_split_dim")
-        self._sval[:N] = _need(arrays, "node_split_value")
+        self._hi[:N] = require(arrays, "node_upper")
+        self._vol[:N] = require(arrays, "node_volume")
+        self._margin[:N] = require(arrays, "node_margin")
+        self._label[:N] = require(arrays, "node_label")
+        self._cert[:N] = require(arrays, "node_certified")
+        self._first[:N] = require(arrays, "node_first_child")
+        self._dim[:N] = require(arrays, "node_split_dim")
+        self._sval[:N] = require(arrays, "node_split_value")
         self._first_l = self._first[:N].tolist()
         self._dim_l = self._dim[:N].tolist()
         self._sval_l = self._sval[:N].tolist()
@@ -835,14 +746,14 @@ class CellTree(CertifiedMap):
         self._mid_l = {}
         for i in np.flatnonzero((self._first[:N] >= 0) & (self._dim[:N] < 0)).tolist():
             self._mid_l[i] = (0.5 * (self._lo[i] + self._hi[i])).tolist()
-        pend = np.asarray(_need(arrays, "pending"), dtype=np.int64)
+        pend = np.asarray(require(arrays, "pending"), dtype=np.int64)
         if pend.size and (pend.min() < 0 or pend.max() >= N):
             raise MapFileError("pending refers to nodes outside the tree")
         self._heap = [(-float(self._vol[i]), int(i)) for i in pend.tolist()]
         heapq.heapify(self._heap)
-        self._next_root = int(_need(arrays, "next_root"))
-        self._queries = int(_need(arrays, "queries"))
+        self._next_root = int(require(arrays, "next_root"))
+        self._queries = int(require(arrays, "queries"))
         return self
 
 
-__all__ = ["CellTree", "MAX_ROOTS", "SPLITS", "clip_to_box", "segment_pieces"]
+__all__ = ["CellTree", "MAX_ROOTS", "SPLITS"]

@@ -29,16 +29,23 @@ from ompl import base as ob
 from ..bounds import DisplacementBound
 from ..distance import ExactDistance
 from ..errors import PlanningError
+from ..maps.base import CertifiedMap
 from ..robot import Robot
 from ..segment import DistanceCache, SegmentResult, certify_segment, discrete_steps
-from .spaces import make_converters
+from .spaces import space_converters
+
+Reader = Callable[[Any], list[float]]
+Writer = Callable[[Sequence[float], Any], None]
+
+#: Motion checks :func:`make_validator` builds.
+MOTIONS = ("certified", "walk", "discrete")
 
 
 class _Validator(ob.MotionValidator):
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot) -> None:
+    def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
-        self._read, self._write = make_converters(robot)
+        self._read = read if read is not None else space_converters(si.getStateSpace())[0]
         self.checks = 0
         self.valid = 0
         self.queries = 0
@@ -74,10 +81,12 @@ class CertifiedMotionValidator(_Validator):
     """
 
     def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
-                 bound: DisplacementBound, *, approx: str = "inner", cmap: Any = None,
-                 min_length: float = 1e-4, cache_size: int = 4096,
-                 state_valid: Callable[[Sequence[float]], bool] | None = None) -> None:
-        super().__init__(si, distance.robot)
+                 bound: DisplacementBound, *, approx: str = "inner",
+                 cmap: CertifiedMap | None = None, min_length: float = 1e-4,
+                 cache_size: int = 4096,
+                 state_valid: Callable[[Sequence[float]], bool] | None = None,
+                 read: Reader | None = None) -> None:
+        super().__init__(si, distance.robot, read)
         if approx not in ("inner", "outer", "exact"):
             raise PlanningError(f"unknown approximation {approx!r}; valid: inner, outer, exact")
         if approx == "outer" and cmap is None:
@@ -91,9 +100,10 @@ class CertifiedMotionValidator(_Validator):
         self.walk_hits = 0
         self.state_valid = state_valid if approx == "inner" else None
         self.last: SegmentResult | None = None
+        # A complete map that does not refine answers its exact cell walk without a distance
+        # query: tried first, the certified check only where it fails.
         self._walk = None
-        if approx == "inner" and cmap is not None and getattr(cmap, "kind", None) == "grid" \
-                and getattr(cmap, "complete", False):
+        if approx == "inner" and cmap is not None and not cmap.refining and cmap.complete:
             self._walk = cmap.segment_in_inner
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
@@ -122,8 +132,9 @@ class MapWalkValidator(_Validator):
             OCCUPIED cell).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", cmap: Any, *, approx: str = "inner") -> None:
-        super().__init__(si, cmap.robot)
+    def __init__(self, si: "ob.SpaceInformation", cmap: CertifiedMap, *, approx: str = "inner",
+                 read: Reader | None = None) -> None:
+        super().__init__(si, cmap.robot, read)
         if approx not in ("inner", "outer"):
             raise PlanningError(f"a map walk is for approx inner or outer, not {approx!r}")
         self.map = cmap
@@ -150,10 +161,11 @@ class DiscreteMotionValidator(_Validator):
             ``si.isValid`` on an interpolated OMPL state (whatever checker is installed).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, *, resolution: float | None = None,
-                 fraction: float | None = 0.01,
-                 state_valid: Callable[[Sequence[float]], bool] | None = None) -> None:
-        super().__init__(si, robot)
+    def __init__(self, si: "ob.SpaceInformation", robot: Robot, *,
+                 resolution: float | None = None, fraction: float | None = 0.01,
+                 state_valid: Callable[[Sequence[float]], bool] | None = None,
+                 read: Reader | None = None, write: Writer | None = None) -> None:
+        super().__init__(si, robot, read)
         if resolution is None and fraction is None:
             raise PlanningError("give a resolution [rad] or a fraction of the space's extent")
         self.resolution = resolution
@@ -162,7 +174,7 @@ class DiscreteMotionValidator(_Validator):
         if state_valid is None:
             space = si.getStateSpace()
             tmp = space.allocState()
-            write = self._write
+            write = write if write is not None else space_converters(space)[1]
 
             def via_ompl(q: Sequence[float]) -> bool:
                 write(q, tmp)
@@ -189,6 +201,48 @@ class DiscreteMotionValidator(_Validator):
         return True
 
 
+def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
+                   read: Reader, write: Writer, *, distance: ExactDistance,
+                   bound: DisplacementBound, cmap: CertifiedMap | None = None,
+                   state_valid: Callable[[Sequence[float]], bool] | None = None,
+                   min_length: float = 1e-4) -> _Validator:
+    """The motion validator of one approximation and motion check.
+
+    Args:
+        si: The OMPL space information.
+        approx: ``"inner"``, ``"outer"`` or ``"exact"``.
+        motion: ``"certified"`` (inner / exact: :class:`CertifiedMotionValidator`; outer: the
+            map walk), ``"walk"`` (:class:`MapWalkValidator`), ``"discrete"`` (OMPL's baseline,
+            1% of the space's extent) or a number: discrete checks every that many rad.
+        read, write: State <-> configuration list for the space in use.
+        distance, bound: The exact distance object and the displacement bound of its pairs.
+        cmap: The certified map (required for ``outer`` and ``walk``).
+        state_valid: The state test of end states (the checker's ``valid_q``).
+        min_length: Shortest piece a certified check still bisects [rad].
+
+    Raises:
+        PlanningError: Unknown motion check, or a walk without a map.
+    """
+    walk = motion == "walk" or (approx == "outer" and motion == "certified")
+    if walk:
+        if cmap is None:
+            raise PlanningError("a map walk needs a map (not available in exact mode)")
+        return MapWalkValidator(si, cmap, approx="outer" if approx == "outer" else "inner",
+                                read=read)
+    if motion == "certified":
+        return CertifiedMotionValidator(si, distance, bound, approx=approx, cmap=cmap,
+                                        min_length=min_length, state_valid=state_valid, read=read)
+    if motion == "discrete" or (isinstance(motion, (int, float)) and not isinstance(motion, bool)):
+        res = None if motion == "discrete" else float(motion)
+        if res is not None and not res > 0:
+            raise PlanningError(f"a discrete motion resolution must be positive, got {motion!r}")
+        return DiscreteMotionValidator(si, distance.robot, resolution=res,
+                                       fraction=0.01 if res is None else None,
+                                       state_valid=state_valid, read=read, write=write)
+    raise PlanningError(f"unknown motion check {motion!r}; valid: {', '.join(MOTIONS)} or a "
+                        "resolution [rad]")
+
+
 def bisection_order(k: int) -> list[int]:
     """Interior indices 1..k-1 in OMPL's order: middle first, then the middles of both halves."""
     out: list[int] = []
@@ -208,5 +262,5 @@ def bisection_order(k: int) -> list[int]:
     return out
 
 
-__all__ = ["CertifiedMotionValidator", "DiscreteMotionValidator", "MapWalkValidator",
-           "bisection_order"]
+__all__ = ["CertifiedMotionValidator", "DiscreteMotionValidator", "MOTIONS", "MapWalkValidator",
+           "bisection_order", "make_validator"]

@@ -58,23 +58,46 @@ def make_space(robot: Robot) -> "ob.StateSpace":
 
 
 def state_layout(robot: Robot) -> tuple[bool, ...]:
-    """Per planning joint: True when it is an SO2 component of a compound state."""
+    """Per planning joint: True when it is an SO2 component of a compound state of
+    :func:`make_space` (robot); ``()`` when the space is one ``RealVectorStateSpace``."""
     if not robot.wraps.any():
         return ()
     return tuple(bool(w) for w in robot.wraps)
 
 
-def make_converters(robot: Robot) -> tuple[Callable[[object], list[float]],
-                                           Callable[[Sequence[float], object], None]]:
-    """Fast ``(state_to_list, list_to_state)`` for states of :func:`make_space` (robot).
+def space_layout(space: "ob.StateSpace") -> tuple[bool, ...]:
+    """The layout of any OMPL space of the kinds :func:`make_space` builds, read off the space:
+    ``()`` for a ``RealVectorStateSpace``, else per component True for SO2 (its state has a
+    ``value``), False for a one-dimensional real vector."""
+    if not space.isCompound():
+        return ()
+    state = space.allocState()  # owned by its Python object: never passed to freeState
+    return tuple(hasattr(state[i], "value") for i in range(space.getSubspaceCount()))
+
+
+Reader = Callable[[object], list[float]]
+Writer = Callable[[Sequence[float], object], None]
+
+
+def make_converters(robot: Robot) -> tuple[Reader, Writer]:
+    """Fast ``(state_to_list, list_to_state)`` for states of :func:`make_space` (robot)."""
+    return layout_converters(state_layout(robot), robot.n)
+
+
+def space_converters(space: "ob.StateSpace") -> tuple[Reader, Writer]:
+    """Fast ``(state_to_list, list_to_state)`` for states of ``space`` (a user's own space of the
+    layouts :func:`make_space` builds)."""
+    return layout_converters(space_layout(space), space.getDimension())
+
+
+def layout_converters(layout: tuple[bool, ...], n: int) -> tuple[Reader, Writer]:
+    """``(state_to_list, list_to_state)`` for states of the given layout (:func:`space_layout`).
 
     ``state_to_list(state)`` returns the configuration as a Python list of floats [rad or m];
-    ``list_to_state(q, state)`` writes q into the state (continuous joints are wrapped into
-    [-pi, pi) by the caller's responsibility: OMPL's SO2 ``enforceBounds`` does it on demand).
-    The functions are specialised per layout so that the hot path is a single expression.
+    ``list_to_state(q, state)`` writes q into the state (continuous joints are not wrapped:
+    OMPL's SO2 ``enforceBounds`` does it on demand). The functions are specialised per layout
+    so that the hot path is a single expression.
     """
-    n = robot.n
-    layout = state_layout(robot)
     if not layout:
         if n == 2:
             return (lambda s: [s[0], s[1]]), _write_rv
@@ -109,17 +132,5 @@ def _write_so2_all(q: Sequence[float], s) -> None:
         s[i].value = float(v)
 
 
-def state_to_array(robot: Robot, state) -> list[float]:
-    """Configuration [rad or m] of one OMPL state of :func:`make_space` (robot), as a list.
-
-    Convenience form; hot paths use :func:`make_converters` once and call the returned function.
-    """
-    return make_converters(robot)[0](state)
-
-
-def array_to_state(robot: Robot, q: Sequence[float], state) -> None:
-    """Write configuration q [rad or m] into an OMPL state of :func:`make_space` (robot)."""
-    make_converters(robot)[1](q, state)
-
-
-__all__ = ["array_to_state", "make_converters", "make_space", "state_layout", "state_to_array"]
+__all__ = ["layout_converters", "make_converters", "make_space", "space_converters",
+           "space_layout", "state_layout"]
