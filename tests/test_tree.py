@@ -325,3 +325,47 @@ def test_segment_along_joint_limits():
     if lab_a == Label.FREE and lab_b == Label.FREE:
         assert tree.segment_in_inner(qa, qb) == bool(np.all(tree.labels(dense(robot, qa, qb)) == Label.FREE))
     assert not tree.segment_in_inner(qa, qa + np.array([0.1, 0.0, 0.0]))  # leaves the box
+
+
+def test_promise_order_certifies_panda_free_leaves_where_volume_order_certifies_none():
+    """Largest-first refinement in 7-D halves every box about equally and certifies nothing in a
+    few thousand queries; splitting by promise dives to certifiable boxes. 40 FREE leaves are
+    audited with the independent fcl backend (centre, face centres, corners, interior points;
+    scripts/bench_tree.py audits all of them at 20000 queries)."""
+    from cspace_ompl.maps.tree import ORDERS
+
+    assert ORDERS == ("promise", "volume")
+    trees = {}
+    for order in ORDERS:
+        cert = panda_table_certifier()
+        trees[order] = CellTree.start(cert, r_min=1e-3, budget=4000, order=order).build(step=512)
+    lo, hi, lab = trees["volume"].leaves()
+    assert not (lab == Label.FREE).any()
+    lo, hi, lab = trees["promise"].leaves()
+    free = np.flatnonzero(lab == Label.FREE)
+    assert free.size >= 200
+    oracle = ExactDistance(cert.robot, cert.distance.scene, "fcl")
+    rng = np.random.default_rng(4)
+    audit = rng.choice(free, 40, replace=False)
+    P = np.vstack([box_probes(lo[k], hi[k], rng, corners=8, interior=2) for k in audit])
+    assert np.all(oracle.distance_batch(P) > 0.0)
+
+
+def test_rounds_keep_the_build_identical_across_chunks_and_resumes_in_both_orders(seed_cert):
+    for order in ("promise", "volume"):
+        ref = CellTree.start(seed_cert, r_min=0.01, budget=1500, order=order).build(step=10_000)
+        tree = CellTree.start(seed_cert, r_min=0.01, budget=1500, order=order)
+        for step in (2, 5, 130, 3):
+            tree.build_step(step)
+            tree = CellTree.from_arrays(tree.to_arrays(), seed_cert)
+        tree.build(step=17)
+        assert tree.order == order and _same_arrays(ref.to_arrays(), tree.to_arrays())
+
+
+def test_promise_order_beats_volume_order_on_the_three_link_arm():
+    """Same budget, more certified FREE volume (scripts/bench_tree.py measures the ratio to the
+    uniform grid)."""
+    cert = problem_certifier("three_link")
+    free = {order: CellTree.start(cert, r_min=1e-3, budget=2000, order=order).build()
+            .volume_fractions().free for order in ("promise", "volume")}
+    assert free["promise"] > 1.15 * free["volume"]

@@ -56,11 +56,17 @@ class CellBatch:
         margin: (m,) certified lower bound [m] on the workspace distance anywhere in the cell
             (negative or zero when nothing is certified free).
         centre_distance: (m,) signed distance [m] at the cell centre.
+        promise: (m,) how close the cell came to a certificate, for refinement orders (not a
+            certificate): the largest over the two labels of the smallest ratio a pair needs,
+            FREE ``min_p (D_p - tol) / B_p`` and OCCUPIED ``max_p (-D_p - tol) / B_p`` over the
+            pairs with trusted depths; a label is certified where its ratio exceeds 1, and
+            halving every half-width of a cell about halves its B_p.
     """
 
     labels: np.ndarray
     margin: np.ndarray
     centre_distance: np.ndarray
+    promise: np.ndarray | None = None
 
 
 class Certifier:
@@ -111,7 +117,16 @@ class Certifier:
             self._witness_occupied(centres, D, B, labels)
         margin = certified_margin(D, B, self.tol)
         dmin = D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
-        return CellBatch(labels, margin, dmin)
+        return CellBatch(labels, margin, dmin, self._promise(D, B))
+
+    def _promise(self, D: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """:attr:`CellBatch.promise` (inf when no pair constrains the cell)."""
+        if D.shape[1] == 0:
+            return np.full(D.shape[0], np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            free = np.where(B > 0, (D - self.tol) / B, np.where(D > self.tol, np.inf, -np.inf))
+            occ = np.where(self.depth_exact[None, :] & (B > 0), (-D - self.tol) / B, -np.inf)
+        return np.maximum(free.min(axis=1), occ.max(axis=1))
 
     def _witness_occupied(self, centres: np.ndarray, D: np.ndarray, B: np.ndarray,
                           labels: np.ndarray) -> None:

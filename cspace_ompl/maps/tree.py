@@ -23,14 +23,24 @@ the lowest joint index), the joint contributing most to rho; ``split="full"`` (n
 halves every joint at once into 2^n children. Both split at the box centre, so every face of
 every box is a root-grid edge or a centre of an ancestor.
 
-Order of refinement (``start`` with a ``budget``). Pending UNKNOWN boxes wait in a priority queue
-keyed by (-volume, node index): the largest box is split first, ties go to the older node. The
-result is defined by this *sequential* order. Batches are taken only as a prefix of it: every box
-whose volume is at least 1/m of the current largest (m = children per split, with a 1e-9 relative
-margin) is split before any child of the batch could be, because a child has volume 1/m of its
-parent and a younger index. So ``build_step(k)`` with any k, and any interruption/resume through
-:meth:`to_arrays`/:meth:`from_arrays`, yields the same tree, bit for bit, and a larger budget
-continues the sequence of a smaller one (certified volume is non-decreasing in the budget).
+Order of refinement (``start`` with a ``budget``). Pending UNKNOWN boxes wait in a priority queue.
+``order="promise"`` (the default) splits first the boxes that promise the most certified volume
+per query: a box of volume V whose certificate misses by the ratio p (``CellBatch.promise``: FREE
+needs (D_p - tol) / B_p > 1 for every pair) needs its pair bounds B_p shrunk by p, i.e. about
+log2(1 / p) halvings of each of its n joints, about p^-n descendants; so it is keyed by the
+volume per query V p^n it promises (largest first), and boxes with no positive promise (a centre
+in collision without a trusted depth) come after all others, largest first. ``order="volume"``
+splits the largest box first (cspace_ompl 0.1.0's rule): in 7-D it refines every box about
+equally and certifies nothing within tens of thousands of queries. Ties go to the older node.
+The order only decides which boxes are split, never a label: every leaf is certified as always.
+
+Determinism. Refinement proceeds in *rounds*: a round takes the :data:`ROUND` best pending boxes
+(fewer when the budget cannot pay for them all) and splits them; their children join the queue
+only when the round is over. A round is chosen from the queue alone, so ``build_step(k)`` with any
+k, and any interruption/resume through :meth:`to_arrays`/:meth:`from_arrays` (which store the
+queue, the round in progress and its children), yield the same tree, bit for bit; and a larger
+budget splits a superset of the boxes of a smaller one (certified volume is non-decreasing in the
+budget: splitting an UNKNOWN box never loses certified volume).
 
 Point lookup. Boxes are closed. A configuration on a split plane lies in both children; the
 lookup takes the *upper* child (coordinate >= split value), and the upper root at a root-grid
@@ -74,13 +84,16 @@ _UNKNOWN, _FREE, _OCCUPIED = int(Label.UNKNOWN), int(Label.FREE), int(Label.OCCU
 #: Largest number of root boxes a tree may start from.
 MAX_ROOTS = 1 << 20
 
-#: Largest number of boxes split in one batched certification during a build.
+#: Largest number of boxes split in one batched certification.
 MAX_BATCH = 4096
 
-#: Relative margin on the batch threshold volume / m (see the module docstring).
-_BATCH_SLACK = 1e-9
+#: Boxes split per refinement round of a build (module docstring, Determinism).
+ROUND = 16
 
 SPLITS = ("binary", "full")
+
+#: Refinement orders of a budgeted build (module docstring).
+ORDERS = ("promise", "volume")
 
 # ====================================================================== the tree
 class CellTree(CertifiedMap):
@@ -98,18 +111,20 @@ class CellTree(CertifiedMap):
     # ------------------------------------------------------------------ construction
     def __init__(self, certifier: Certifier, *, r_min: float = 0.01,
                  initial_resolution: int | Sequence[int] = 2, split: str = "binary",
-                 budget: int | None = None, lazy: bool = False) -> None:
-        self._setup(certifier, r_min, initial_resolution, split, budget, lazy)
+                 budget: int | None = None, lazy: bool = False, order: str = "promise") -> None:
+        self._setup(certifier, r_min, initial_resolution, split, budget, lazy, order)
         self._reserve(max(2 * self._n_roots, 1024))
         self._create_roots()
-        self._heap: list[tuple[float, int]] = []
+        self._heap: list[tuple[int, float, int]] = []
+        self._round: list[int] = []
+        self._staged: list[int] = []
         self._next_root = 0
         self._queries = 0
 
     @classmethod
     def start(cls, certifier: Certifier, *, r_min: float = 0.01,
               initial_resolution: int | Sequence[int] = 2, split: str = "binary",
-              budget: int | None = None) -> "CellTree":
+              budget: int | None = None, order: str = "promise") -> "CellTree":
         """A tree ready to be built with :meth:`build_step` (no query spent yet).
 
         Args:
@@ -118,9 +133,11 @@ class CellTree(CertifiedMap):
             initial_resolution: Root boxes per joint (int or one per joint).
             split: ``"binary"`` (largest w_j delta_j) or ``"full"`` (2^n children, n <= 3).
             budget: Total distance queries allowed (roots included), or None for no limit.
+            order: Which pending box is split first: ``"promise"`` or ``"volume"`` (module
+                docstring).
         """
         return cls(certifier, r_min=r_min, initial_resolution=initial_resolution, split=split,
-                   budget=budget, lazy=False)
+                   budget=budget, lazy=False, order=order)
 
     @classmethod
     def lazy(cls, certifier: Certifier, *, r_min: float | None = None,
@@ -135,14 +152,16 @@ class CellTree(CertifiedMap):
     @classmethod
     def build_params(cls, robot, *, resolution=None, r_min=None, samples=None, budget=None,
                      seed: int = 0) -> dict:
-        """``r_min``, ``budget`` and ``initial_resolution`` (None: the defaults of :meth:`start`)."""
-        return {"r_min": r_min, "budget": budget, "initial_resolution": resolution}
+        """``r_min``, ``budget``, ``initial_resolution`` (None: the defaults of :meth:`start`) and
+        the refinement ``order`` (``"promise"``)."""
+        return {"r_min": r_min, "budget": budget, "initial_resolution": resolution,
+                "order": "promise"}
 
     @classmethod
     def from_params(cls, certifier: Certifier, params) -> "CellTree":
         return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
 
-    def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy) -> None:
+    def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy, order) -> None:
         robot = certifier.robot
         self.certifier = certifier
         self.robot = robot
@@ -158,6 +177,9 @@ class CellTree(CertifiedMap):
             raise ConfigError("<argument>", "split", f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
         if split == "full" and n > 3:
             raise ConfigError("<argument>", "split", f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
+        if order not in ORDERS:
+            raise ConfigError("<argument>", "order", f"unknown order {order!r}; valid: {', '.join(ORDERS)}")
+        self.order = order
         res = np.broadcast_to(np.asarray(initial_resolution, dtype=np.int64), (n,)).copy()
         if np.any(res < 1):
             raise ConfigError("<argument>", "initial_resolution", "must be >= 1 per joint")
@@ -199,6 +221,7 @@ class CellTree(CertifiedMap):
         self._hi = np.empty((cap, n))
         self._vol = np.empty(cap)
         self._margin = np.full(cap, np.nan)
+        self._promise = np.full(cap, np.nan)
         self._label = np.zeros(cap, dtype=np.uint8)
         self._cert = np.zeros(cap, dtype=bool)
         self._first = np.full(cap, -1, dtype=np.int64)
@@ -218,10 +241,12 @@ class CellTree(CertifiedMap):
         if need <= self._cap:
             return
         cap = max(need, 2 * self._cap)
-        for name in ("_lo", "_hi", "_vol", "_margin", "_label", "_cert", "_first", "_dim", "_sval"):
+        for name in ("_lo", "_hi", "_vol", "_margin", "_promise", "_label", "_cert", "_first",
+                     "_dim", "_sval"):
             old = getattr(self, name)
             shape = (cap,) + old.shape[1:]
-            fill = {"_margin": np.nan, "_first": -1, "_dim": -1, "_sval": np.nan}.get(name, 0)
+            fill = {"_margin": np.nan, "_promise": np.nan, "_first": -1, "_dim": -1,
+                    "_sval": np.nan}.get(name, 0)
             new = np.full(shape, fill, dtype=old.dtype)
             new[:self._count] = old[:self._count]
             setattr(self, name, new)
@@ -269,6 +294,7 @@ class CellTree(CertifiedMap):
         lab = batch.labels.astype(np.uint8)
         self._label[idx] = lab
         self._margin[idx] = batch.margin
+        self._promise[idx] = batch.promise
         self._cert[idx] = True
         label_l, cert_l = self._label_l, self._cert_l
         for i, v in zip(idx.tolist(), lab.tolist()):
@@ -338,33 +364,54 @@ class CellTree(CertifiedMap):
             self._next_root += k
             for i in todo.tolist():
                 if self._needs_split(i):
-                    heapq.heappush(self._heap, (-float(self._vol[i]), i))
-        if self._next_root == R:
-            heap = self._heap
-            while heap and left >= m:
-                thr = -heap[0][0] / m * (1.0 + _BATCH_SLACK)
-                cap = min(left // m, MAX_BATCH)
-                batch = []
-                while heap and len(batch) < cap and -heap[0][0] >= thr:
-                    i = heapq.heappop(heap)[1]
-                    if self._needs_split(i):  # a lazy lookup may have split it meanwhile
-                        batch.append(i)
-                if not batch:
-                    continue
+                    heapq.heappush(self._heap, self._key(i))
+        while self._next_root == R and left >= m:
+            if not self._round and not self._next_round():
+                break
+            k = min(len(self._round), left // m)
+            batch, self._round = self._round[:k], self._round[k:]
+            batch = [i for i in batch if self._needs_split(i)]  # a lazy lookup may have split it
+            if batch:
                 children = self._split(batch)
                 left -= m * len(batch)
-                for c in children.tolist():
-                    if self._needs_split(c):
-                        heapq.heappush(heap, (-float(self._vol[c]), c))
+                self._staged.extend(c for c in children.tolist() if self._needs_split(c))
         done = self._complete()
         if done:
             log.debug("tree complete: %d nodes, %d queries", self._count, self._queries)
         return done
 
+    def _key(self, i: int) -> tuple[int, float, int]:
+        """Heap key of pending box i (smallest first; module docstring, Order of refinement)."""
+        vol = float(self._vol[i])
+        p = float(self._promise[i])
+        if self.order == "promise" and p > 0.0:  # (NaN, a box certified before 0.2: not > 0)
+            return 0, -(math.log(vol) + self.n * math.log(min(p, 1.0))), i
+        return 1, -vol, i
+
+    def _next_round(self) -> bool:
+        """Start a refinement round: the staged children of the last round join the queue, then
+        the :data:`ROUND` best pending boxes (as many as the budget pays for) are taken. False
+        when there is nothing left to split (or no budget for one split)."""
+        for c in self._staged:
+            heapq.heappush(self._heap, self._key(c))
+        self._staged = []
+        size = ROUND
+        if self.budget is not None:
+            size = min(size, (self.budget - self._queries) // self._m)
+        heap = self._heap
+        while heap and len(self._round) < size:
+            i = heapq.heappop(heap)[2]
+            if self._needs_split(i):
+                self._round.append(i)
+        return bool(self._round)
+
+    def _pending(self) -> int:
+        return len(self._heap) + len(self._round) + len(self._staged)
+
     def _complete(self) -> bool:
         if self._next_root < self._n_roots:
             return self.budget is not None and self._queries >= self.budget
-        if not self._heap:
+        if not self._pending():
             return True
         return self.budget is not None and self.budget - self._queries < self._m
 
@@ -373,7 +420,7 @@ class CellTree(CertifiedMap):
         needs (spent + uncertified roots + m per pending box)."""
         if self.budget is not None:
             return self._queries, self.budget
-        rest = int((~self._cert[:self._n_roots]).sum()) + self._m * len(self._heap)
+        rest = int((~self._cert[:self._n_roots]).sum()) + self._m * self._pending()
         return self._queries, self._queries + rest
 
     def build(self, step: int = 4096) -> "CellTree":
@@ -678,7 +725,7 @@ class CellTree(CertifiedMap):
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Full state (tree, pending queue, counters, parameters) as plain numpy arrays."""
         N = self._count
-        pending = np.array(sorted(i for _, i in self._heap), dtype=np.int64)
+        pending = np.array(sorted(key[2] for key in self._heap), dtype=np.int64)
         out = {
             "kind": np.array(self.kind),
             "lower": self.lower.copy(),
@@ -693,12 +740,16 @@ class CellTree(CertifiedMap):
             "node_upper": self._hi[:N].copy(),
             "node_volume": self._vol[:N].copy(),
             "node_margin": self._margin[:N].copy(),
+            "node_promise": self._promise[:N].copy(),
             "node_label": self._label[:N].copy(),
             "node_certified": self._cert[:N].copy(),
             "node_first_child": self._first[:N].copy(),
             "node_split_dim": self._dim[:N].copy(),
             "node_split_value": self._sval[:N].copy(),
             "pending": pending,
+            "order": np.array(self.order),
+            "round": np.array(self._round, dtype=np.int64),
+            "staged": np.array(self._staged, dtype=np.int64),
             "next_root": np.array(self._next_root),
             "queries": np.array(self._queries),
         }
@@ -718,7 +769,8 @@ class CellTree(CertifiedMap):
         budget = int(require(arrays, "budget"))
         self._setup(certifier, float(require(arrays, "r_min")), require(arrays, "initial_resolution"),
                     str(require(arrays, "split")), None if budget < 0 else budget,
-                    bool(require(arrays, "refining")))
+                    bool(require(arrays, "refining")),
+                    str(arrays["order"]) if "order" in arrays else "volume")  # 0.1.0: volume
         if not np.array_equal(np.asarray(arrays["weights"]), self.weights):
             raise MapMismatch("bound weights", repr(self.weights.tolist()),
                               repr(np.asarray(arrays["weights"]).tolist()))
@@ -732,6 +784,8 @@ class CellTree(CertifiedMap):
         self._hi[:N] = require(arrays, "node_upper")
         self._vol[:N] = require(arrays, "node_volume")
         self._margin[:N] = require(arrays, "node_margin")
+        if "node_promise" in arrays:  # (absent in files of 0.1.0)
+            self._promise[:N] = require(arrays, "node_promise")
         self._label[:N] = require(arrays, "node_label")
         self._cert[:N] = require(arrays, "node_certified")
         self._first[:N] = require(arrays, "node_first_child")
@@ -746,11 +800,15 @@ class CellTree(CertifiedMap):
         self._mid_l = {}
         for i in np.flatnonzero((self._first[:N] >= 0) & (self._dim[:N] < 0)).tolist():
             self._mid_l[i] = (0.5 * (self._lo[i] + self._hi[i])).tolist()
-        pend = np.asarray(require(arrays, "pending"), dtype=np.int64)
-        if pend.size and (pend.min() < 0 or pend.max() >= N):
-            raise MapFileError("pending refers to nodes outside the tree")
-        self._heap = [(-float(self._vol[i]), int(i)) for i in pend.tolist()]
+        lists = {}
+        for key in ("pending", "round", "staged"):
+            v = np.asarray(arrays[key] if key in arrays else np.zeros(0), dtype=np.int64).ravel()
+            if v.size and (v.min() < 0 or v.max() >= N):
+                raise MapFileError(f"{key} refers to nodes outside the tree")
+            lists[key] = v.tolist()
+        self._heap = [self._key(i) for i in lists["pending"]]
         heapq.heapify(self._heap)
+        self._round, self._staged = lists["round"], lists["staged"]
         self._next_root = int(require(arrays, "next_root"))
         self._queries = int(require(arrays, "queries"))
         return self
