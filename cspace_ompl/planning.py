@@ -278,7 +278,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     ss.setPlanner(_make_planner(planner, si))
 
     q0, m0 = request.distance.queries, _map_queries(cmap)
-    found, raw, path, planning_time = _solve(ss, read, float(time), simplify)
+    found, raw, path, planning_time = _solve(ss, read, float(time), simplify, validator, cmap)
     planning_queries = request.distance.queries - q0 + max(0, _map_queries(cmap) - m0)
     mhash = cmap.content_hash() if cmap is not None else None
     if not found:
@@ -314,21 +314,41 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
                       mhash, message, cmap)
 
 
-def _solve(ss: Any, read: Any, time: float, simplify: bool
+def _solve(ss: Any, read: Any, time: float, simplify: bool, validator: Any, cmap: Any
            ) -> tuple[bool, np.ndarray | None, np.ndarray | None, float]:
     """Run the planner: ``(found, raw path, returned path, planning time [s])``; with
-    ``simplify`` the returned path is the simplified one."""
+    ``simplify`` the returned path is the simplified one (the simplifier gets a fifth of
+    ``time`` more, at least 0.1 s).
+
+    The time limit binds the callbacks too: past it the motion validator answers every motion
+    invalid and a lazy map stops refining (both sound), so that OMPL, which only checks its
+    limit between iterations, returns on time.
+    """
     t0 = _time.perf_counter()
-    ss.solve(time)
-    planning_time = _time.perf_counter() - t0
-    if not ss.haveExactSolutionPath():
-        return False, None, None, planning_time
-    raw = np.array([read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
-    if not simplify:
-        return True, raw, raw, planning_time
-    ss.simplifySolution(max(0.1, 0.2 * time))
-    path = np.array([read(s) for s in ss.getSolutionPath().getStates()], dtype=np.float64)
-    return True, raw, path, planning_time
+    deadline = _time.monotonic() + time
+    validator.deadline = deadline
+    if cmap is not None:
+        cmap.deadline = deadline
+    try:
+        ss.solve(time)
+        found = bool(ss.haveExactSolutionPath())
+        raw = path = None
+        if found:
+            raw = path = np.array([read(s) for s in ss.getSolutionPath().getStates()],
+                                  dtype=np.float64)
+            if simplify:
+                extra = max(0.1, 0.2 * time)
+                validator.deadline = _time.monotonic() + extra
+                if cmap is not None:
+                    cmap.deadline = validator.deadline
+                ss.simplifySolution(extra)
+                path = np.array([read(s) for s in ss.getSolutionPath().getStates()],
+                                dtype=np.float64)
+    finally:
+        validator.deadline = None
+        if cmap is not None:
+            cmap.deadline = None
+    return found, raw, path, _time.perf_counter() - t0
 
 
 def _seed_ompl(ou: Any, seed: int) -> None:

@@ -14,6 +14,7 @@ map (in memory, in a file's provenance or in its arrays) is used for what it was
 from __future__ import annotations
 
 import hashlib
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -156,6 +157,9 @@ class CertifiedMap(ABC):
         provenance: What produced the map (:func:`~cspace_ompl.maps.io.provenance_for`), set by
             :func:`~cspace_ompl.maps.build.build_map` and :func:`~cspace_ompl.maps.io.load_map`.
         source: Where the map came from, for messages: its file (set by ``load_map``) or "map".
+        deadline: ``time.monotonic()`` value after which a refining map stops refining: its
+            lookups and walks then answer with what is already certified (UNKNOWN elsewhere),
+            which is sound and keeps a planner's time limit (set by ``plan``); None: no limit.
     """
 
     kind: ClassVar[str] = ""
@@ -167,6 +171,11 @@ class CertifiedMap(ABC):
     refining: bool = False
     provenance: dict | None = None
     source: str = "map"
+    deadline: float | None = None
+
+    def may_refine(self) -> bool:
+        """False once :attr:`deadline` has passed."""
+        return self.deadline is None or time.monotonic() < self.deadline
 
     # ------------------------------------------------------------------ construction
     @classmethod

@@ -637,7 +637,7 @@ class SampleCovering(CertifiedMap):
         if x is None:
             return Label.UNKNOWN
         lab = self._lookup(x)
-        if lab != _UNKNOWN:
+        if lab != _UNKNOWN or not self.may_refine():
             return Label(lab)
         D = self.certifier.distance.pair_distances_batch(x[None, :])
         self._remember(int(self._add(x[None, :], D, self.lazy_witnesses)[0]))
@@ -769,7 +769,8 @@ class SampleCovering(CertifiedMap):
                     best = max(best, self._exit(a - c, d, float(self._r[i]), t))
                     if best >= t1:
                         break
-                if best <= t and self.refining and added < self.segment_query_limit:
+                if (best <= t and self.refining and added < self.segment_query_limit
+                        and self.may_refine()):
                     # Nothing certified reaches past x (or x sits on a ball's boundary): one exact
                     # query at x certifies a ball centred on it.
                     xq = self.robot.wrap(x) if self._any_wrap else x

@@ -455,7 +455,7 @@ class CellTree(CertifiedMap):
         while True:
             f = first_l[node]
             if f < 0:
-                if refine:
+                if refine and self.may_refine():
                     if not self._cert_l[node]:
                         self._certify(np.array([node]))
                         continue
@@ -560,7 +560,7 @@ class CellTree(CertifiedMap):
         X = Q[rows]
         while True:
             leaves = self._locate_batch(X)
-            if not refine:
+            if not (refine and self.may_refine()):
                 return rows, leaves
             uniq = np.unique(leaves)
             unc = uniq[~self._cert[uniq]]

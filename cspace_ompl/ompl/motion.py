@@ -20,6 +20,7 @@ OMPL's ``getCheckedMotionCount()`` stays 0 for a Python validator.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -42,6 +43,14 @@ MOTIONS = ("certified", "walk", "discrete")
 
 
 class _Validator(ob.MotionValidator):
+    """Shared plumbing: state conversion, counters, and a deadline.
+
+    ``deadline`` (a ``time.monotonic()`` value, or None): past it every motion is answered
+    invalid at once, without a check (sound: nothing is accepted unchecked). OMPL only checks its
+    own time limit between iterations, so a validator that keeps certifying long motions past
+    it would keep the planner running; ``plan`` sets the deadline to its time limit.
+    """
+
     def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
@@ -49,11 +58,16 @@ class _Validator(ob.MotionValidator):
         self.checks = 0
         self.valid = 0
         self.queries = 0
+        self.deadline: float | None = None
+        self.expired = 0
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:  # pragma: no cover
         raise NotImplementedError
 
     def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL override)
+        if self.deadline is not None and time.monotonic() >= self.deadline:
+            self.expired += 1
+            return False
         ok = self.check_q(self._read(s1), self._read(s2))
         self.checks += 1
         if ok:
