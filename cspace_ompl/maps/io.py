@@ -22,8 +22,6 @@ A *cell file* (:func:`export_cells`) is the published, map-kind-independent form
 from __future__ import annotations
 
 import datetime as _dt
-import importlib
-import importlib.metadata
 import json
 import logging
 import zipfile
@@ -34,6 +32,7 @@ import numpy as np
 
 from ..errors import CSpaceError, MapFileError, MapMismatch
 from ..io_util import atomic_save_npz
+from ..versions import library_versions
 from .cells import CertifiedMap
 
 logger = logging.getLogger(__name__)
@@ -46,30 +45,8 @@ CELLS_FORMAT = "cspace_ompl.cells/1"
 
 _RESERVED = ("provenance", "format_version", "kind")
 
-_VERSION_PACKAGES = {"pinocchio": "pin", "coal": "coal", "fcl": "python-fcl", "numpy": "numpy",
-                     "ompl": "ompl"}
-
 
 # ============================================================================ provenance
-def _package_version(dist: str) -> str | None:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
-        return None
-
-
-def library_versions() -> dict[str, str | None]:
-    """Versions of cspace_ompl and the libraries a map's certificates depend on."""
-    try:
-        own = getattr(importlib.import_module("cspace_ompl"), "__version__", None)
-    except ImportError:  # pragma: no cover - we are inside the package
-        own = None
-    out: dict[str, str | None] = {"cspace_ompl": own or "0.1.0"}
-    for key, dist in _VERSION_PACKAGES.items():
-        out[key] = _package_version(dist)
-    return out
-
-
 def _jsonable(value: Any) -> Any:
     """Plain JSON values from numpy scalars/arrays, tuples, paths (for method parameters)."""
     if isinstance(value, dict):
