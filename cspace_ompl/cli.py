@@ -249,16 +249,24 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- bench
 def cmd_bench_completeness(args: argparse.Namespace) -> int:
-    from .bench import run_completeness
+    from .bench import CompletenessOptions, Outputs, run_completeness
 
-    run_completeness(args)
+    options = CompletenessOptions(resolutions=args.resolutions, bounds=args.bounds,
+                                  approxes=args.approx, planners=args.planners,
+                                  trials=args.trials, time=args.time, seed=args.seed,
+                                  backend=args.backend)
+    run_completeness(args.problem, Outputs(args.out, args.plot, args.ompl_log), options,
+                     robot=args.robot)
     return EXIT_OK
 
 
 def cmd_bench_mbm(args: argparse.Namespace) -> int:
-    from .bench import run_mbm
+    from .bench import MbmOptions, Outputs, run_mbm
 
-    run_mbm(args)
+    options = MbmOptions(robot=args.robot, approxes=args.approx, limit=args.limit,
+                         time=args.time, seed=args.seed, planner=args.planner,
+                         baseline=args.baseline)
+    run_mbm(args.dir, Outputs(args.out, args.plot, args.ompl_log), options)
     return EXIT_OK
 
 

@@ -38,19 +38,15 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import coal
+import fcl
 import numpy as np
+import pinocchio as pin
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import coal  # noqa: E402
-import fcl  # noqa: E402
-import pinocchio as pin  # noqa: E402
-
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.distance.coal_ import GJK_TOLERANCE  # noqa: E402
-from cspace_ompl.robot import load_robot  # noqa: E402
-from cspace_ompl.scene import Obstacle, Scene, load_scene  # noqa: E402
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.distance.coal_ import GJK_TOLERANCE
+from cspace_ompl.robot import load_robot
+from cspace_ompl.scene import Obstacle, Scene, load_scene
 
 
 def table_scene() -> Scene:

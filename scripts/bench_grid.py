@@ -18,19 +18,17 @@ import argparse
 import json
 import math
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.maps.build import make_certifier
+from cspace_ompl.maps.grid import UniformGrid
+from cspace_ompl.versions import library_versions
 
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.maps.build import make_certifier  # noqa: E402
-from cspace_ompl.maps.grid import UniformGrid  # noqa: E402
-from cspace_ompl.maps.io import library_versions  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def seed_problem():

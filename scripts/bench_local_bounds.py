@@ -27,27 +27,21 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
-import numpy as np
+import cspace_ompl.bounds as bounds
+import cspace_ompl.segment as segment
+from cspace_ompl.bench.samplers import random_free_segments
+from cspace_ompl.bounds import DisplacementBound
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.errors import PlanningError
+from cspace_ompl.planning import plan
+from cspace_ompl.problem import load_mbm_problem, load_problem
+from cspace_ompl.robot import load_robot
+from cspace_ompl.segment import certify_segment
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import cspace_ompl.bounds as bounds  # noqa: E402
-import cspace_ompl.segment as segment  # noqa: E402
-from cspace_ompl.bounds import DisplacementBound  # noqa: E402
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.errors import PlanningError  # noqa: E402
-from cspace_ompl.planning import plan  # noqa: E402
-from cspace_ompl.problem import load_mbm_problem, load_problem  # noqa: E402
-from cspace_ompl.robot import load_robot  # noqa: E402
-from cspace_ompl.segment import certify_segment  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_ompl import random_free_segments  # noqa: E402  (same sampler, same segments)
 
 
 #: The library defaults, restored after each section.

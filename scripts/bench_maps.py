@@ -31,23 +31,21 @@ import argparse
 import json
 import math
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cspace_ompl.bounds import DisplacementBound
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.maps.cells import Certifier, Label
+from cspace_ompl.maps.covering import SampleCovering
+from cspace_ompl.maps.tree import CellTree
+from cspace_ompl.problem import load_problem
+from cspace_ompl.robot import load_robot
+from cspace_ompl.scene import Obstacle, Scene
 
-from cspace_ompl.bounds import DisplacementBound  # noqa: E402
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.maps.cells import Certifier, Label  # noqa: E402
-from cspace_ompl.maps.covering import SampleCovering  # noqa: E402
-from cspace_ompl.maps.tree import CellTree  # noqa: E402
-from cspace_ompl.problem import load_problem  # noqa: E402
-from cspace_ompl.robot import load_robot  # noqa: E402
-from cspace_ompl.scene import Obstacle, Scene  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def certifier_for(robot, scene, backend: str, bound: str = "link") -> Certifier:

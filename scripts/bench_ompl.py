@@ -32,25 +32,22 @@ import argparse
 import json
 import math
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from ompl import base as ob, geometric as og, util as ou
+
+from cspace_ompl.bench.samplers import random_free_segments
+from cspace_ompl.bounds import DisplacementBound
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.ompl.spaces import make_converters, make_space
+from cspace_ompl.planning import plan, verify
+from cspace_ompl.problem import load_mbm_problem, load_problem
+from cspace_ompl.segment import certify_segment, discrete_segment_check
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ompl import base as ob, geometric as og, util as ou  # noqa: E402
-
-from cspace_ompl.bounds import DisplacementBound  # noqa: E402
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.ompl.spaces import make_converters, make_space  # noqa: E402
-from cspace_ompl.planning import plan, verify  # noqa: E402
-from cspace_ompl.problem import load_mbm_problem, load_problem  # noqa: E402
-from cspace_ompl.segment import certify_segment, discrete_segment_check  # noqa: E402
-
-import pinocchio as pin  # noqa: E402
 
 
 def table(title: str, header: list[str], rows: list[list]) -> None:
@@ -68,24 +65,6 @@ def _fmt(v) -> str:
 
 
 # ================================================================================ isValid
-def random_free_segments(dist: ExactDistance, count: int, seed: int = 1,
-                         reach: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` random segments with collision-free ends: qa uniform in the joint box, qb within
-    ``reach`` rad of it per joint (clipped to the limits)."""
-    robot = dist.robot
-    rng = np.random.default_rng(seed)
-    segs = []
-    while len(segs) < count:
-        qa = rng.uniform(robot.lower, robot.upper)
-        if dist.in_collision(qa):
-            continue
-        qb = np.clip(qa + rng.uniform(-reach, reach, robot.n), robot.lower, robot.upper)
-        if dist.in_collision(qb):
-            continue
-        segs.append((qa, qb))
-    return segs
-
-
 def bench_isvalid(args) -> dict:
     from cspace_ompl.bounds import DisplacementBound
     from cspace_ompl.maps.cells import Certifier

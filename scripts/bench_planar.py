@@ -16,18 +16,16 @@ import json
 import math
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cspace_ompl.distance.planar import PlanarBackend
+from cspace_ompl.robot import load_robot
+from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 
-from cspace_ompl.distance.planar import PlanarBackend  # noqa: E402
-from cspace_ompl.robot import load_robot  # noqa: E402
-from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 #: The seed lesson's two axis-aligned boxes, (xmin, xmax, ymin, ymax) [m].
 SEED_BOXES = ((-0.3, 0.3, 0.5, 0.8), (0.6, 1.0, -0.2, 0.1))

@@ -33,10 +33,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cspace_ompl import bench
+from cspace_ompl.bench.tables import percent, to_float, truthy
 
-from cspace_ompl import bench  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
@@ -100,7 +100,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     bounds = list(dict.fromkeys(r["bound"] for r in rows if r["bound"]))
     main_bound = "link" if "link" in bounds else (bounds[0] if bounds else "")
     main = [r for r in rows if r["bound"] in (main_bound, "")]
-    n_star = bench._num(meta.get("predicted_resolution"))
+    n_star = to_float(meta.get("predicted_resolution"))
 
     def first(pred, approx, bound=main_bound):
         xs = [int(r["resolution"]) for r in rows
@@ -108,7 +108,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
         return min(xs) if xs else None
 
     full = lambda r: r["found"] == r["trials"]  # noqa: E731
-    conn = lambda r: bench._truthy(r["free_connected"])  # noqa: E731
+    conn = lambda r: truthy(r["free_connected"])  # noqa: E731
     lines = [f"## Completeness against resolution: `{problem}`", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     if not math_isnan(n_star):
@@ -137,7 +137,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
                          else f"- with the {b} bound: at no N tried.")
     outer = sorted((r for r in main if r["approx"] == "outer"), key=lambda r: int(r["resolution"]))
     if outer:
-        rates = ", ".join(f"{bench._pct(r['invalid_rate'])} at {r['resolution']}" for r in outer)
+        rates = ", ".join(f"{percent(r['invalid_rate'])} at {r['resolution']}" for r in outer)
         facts.append(f"- outer paths failing verification: {rates}. The outer approximation is "
                      "complete, not sound: its colliding configurations lie in UNKNOWN cells, "
                      "whose volume and depth shrink with h, but RRTConnect paths through a narrow "
@@ -162,7 +162,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
             line: list = [n]
             for b in bounds:
                 r = next((x for x in rows if x["bound"] == b and x["resolution"] == str(n)), None)
-                line.append(bench._pct(r["free_fraction"]) if r else "-")
+                line.append(percent(r["free_fraction"]) if r else "-")
             for b in bounds:
                 r = next((x for x in rows if x["bound"] == b and x["resolution"] == str(n)
                           and x["approx"] == "inner"), None)
@@ -184,8 +184,8 @@ def mbm_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: str, comman
     set_name = rows[0]["set"] if rows else "?"
     summary = bench.mbm_summary(rows)
     problems = sorted({r["request"] for r in rows})
-    skipped = sorted({r["request"] for r in rows if bench._truthy(r["skipped"])})
-    notes = {r["request"]: r["note"] for r in rows if bench._truthy(r["skipped"])}
+    skipped = sorted({r["request"] for r in rows if truthy(r["skipped"])})
+    notes = {r["request"]: r["note"] for r in rows if truthy(r["skipped"])}
     lines = [f"## MotionBenchMaker: `{set_name}` (first {len(problems)} problems)", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     lines += [f"Robot `{meta.get('robot')}` (example-robot-data capsules, fingers at 0.04 m). "

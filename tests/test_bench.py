@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import math
+import shlex
 import shutil
 import sqlite3
 import subprocess
@@ -13,9 +15,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cspace_ompl import bench
-from cspace_ompl.cli import main
+from cspace_ompl import bench, versions
+from cspace_ompl.cli import build_parser, main
+from cspace_ompl.distance import ExactDistance
 from cspace_ompl.errors import ConfigError
+from cspace_ompl.maps import io as map_io
 from cspace_ompl.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,16 +31,19 @@ needs_mbm = pytest.mark.skipif(MBM_DIR is None, reason="MotionBenchMaker data no
 
 
 # ------------------------------------------------------------------------------- completeness
+def _tiny_argv(d: Path) -> list[str]:
+    return ["bench", "completeness", str(PROBLEMS / "seed_2r.yaml"), "--resolutions", "32",
+            "--approx", "inner,outer,exact", "--trials", "1", "--time", "0.2",
+            "--out", str(d / "c.csv"), "--plot", str(d / "c.png"), "--ompl-log", str(d / "c.log")]
+
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     """One resolution, one trial, 0.2 s, through the CLI exactly as a user runs it."""
     d = tmp_path_factory.mktemp("bench")
-    out, png, log = d / "c.csv", d / "c.png", d / "c.log"
-    code = main(["bench", "completeness", str(PROBLEMS / "seed_2r.yaml"), "--resolutions", "32",
-                 "--approx", "inner,outer,exact", "--trials", "1", "--time", "0.2",
-                 "--out", str(out), "--plot", str(png), "--ompl-log", str(log)])
+    code = main(_tiny_argv(d))
     assert code == 0
-    return out, png, log
+    return d / "c.csv", d / "c.png", d / "c.log"
 
 
 def test_completeness_csv_has_the_documented_columns(tiny):
@@ -66,13 +73,55 @@ def test_completeness_csv_has_the_documented_columns(tiny):
 
 
 def test_completeness_prints_the_table(tmp_path, capsys):
-    args = SimpleNamespace(problem=str(PROBLEMS / "seed_2r.yaml"), robot=None, backend=None,
-                           resolutions="16", bounds="link", approx="outer", planners="RRTConnect",
-                           trials=1, time=0.2, out=str(tmp_path / "r.csv"), plot=None,
-                           ompl_log=None)
-    rows = bench.run_completeness(args)
+    options = bench.CompletenessOptions(resolutions=(16,), bounds=("link",), approxes=("outer",),
+                                        planners=("RRTConnect",), trials=1, time=0.2)
+    rows = bench.run_completeness(PROBLEMS / "seed_2r.yaml", bench.Outputs(tmp_path / "r.csv"),
+                                  options)
     text = capsys.readouterr().out
     assert len(rows) == 1 and "not certified" in text and "results ->" in text
+
+
+def test_the_recorded_command_parses_to_the_same_arguments(tiny):
+    out, _, _ = tiny
+    meta, _ = bench.read_results_csv(out)
+    words = shlex.split(meta["command"])
+    assert words[0] == "cspace-ompl"
+    parser = build_parser()
+    assert parser.parse_args(words[1:]) == parser.parse_args(_tiny_argv(out.parent))
+
+
+@pytest.mark.xfail(strict=True, reason="the recorded completeness command leaves out --seed "
+                                       "(kept as it was when bench.py became a package)")
+def test_the_recorded_completeness_command_keeps_the_seed():
+    options = bench.CompletenessOptions(resolutions=(8,), seed=5)
+    assert "--seed 5" in bench.completeness_command("p.yaml", options, bench.Outputs("r.csv"))
+
+
+@pytest.mark.xfail(strict=True, reason="the recorded mbm command leaves out --planner and "
+                                       "--baseline (kept as it was when bench.py became a package)")
+def test_the_recorded_mbm_command_keeps_planner_and_baseline():
+    options = bench.MbmOptions(planner="RRT", baseline=0.01)
+    cmd = bench.mbm_command("dir", options, bench.Outputs("r.csv"))
+    assert "--planner RRT" in cmd and "--baseline 0.01" in cmd
+
+
+def test_options_take_sequences_or_command_line_text():
+    text = bench.CompletenessOptions(resolutions="8, 16", bounds="link,joint", approxes="inner",
+                                     planners="RRTConnect", trials=3, time=1)
+    seqs = bench.CompletenessOptions(resolutions=[8, 16], bounds=("link", "joint"),
+                                     approxes=["inner"], planners=("RRTConnect",), trials=3,
+                                     time=1.0)
+    assert text == seqs and text.resolutions == (8, 16) and isinstance(text.time, float)
+    for bad in ({"resolutions": "0"}, {"resolutions": "8,x"}, {"bounds": "sideways"},
+                {"approxes": " , "}, {"planners": "Dijkstra"}):
+        with pytest.raises(ConfigError):
+            bench.CompletenessOptions(**bad)
+    assert bench.MbmOptions(approxes="inner,outer").approxes == ("inner", "outer")
+    assert bench.MbmOptions(baseline="0.01").baseline == 0.01
+    assert bench.MbmOptions(baseline=None).baseline == bench.BASELINE_MOTION
+    for bad in ({"baseline": "fine"}, {"approxes": "inner,sideways"}):
+        with pytest.raises(ConfigError):
+            bench.MbmOptions(**bad)
 
 
 def test_ompl_log_parses_with_ompls_own_reader(tiny, tmp_path):
@@ -252,6 +301,80 @@ def test_mbm_counts_invalid_endpoints_instead_of_dropping_them(tmp_path):
     assert bench.mbm_summary(rows)[0][:3] == ["inner", 1, 0]
 
 
+# ------------------------------------------------------------------------------- provenance
+def test_one_library_versions_for_map_files_and_benchmarks():
+    import scipy
+
+    assert map_io.library_versions is versions.library_versions is bench.library_versions
+    v = versions.library_versions()
+    assert {"cspace_ompl", "numpy", "scipy", "pinocchio", "coal", "fcl", "ompl",
+            "example-robot-data"} <= set(v)
+    assert v["numpy"] == np.__version__ and v["scipy"] == scipy.__version__
+    meta = bench.provenance("cmd")
+    assert {f"version.{k}" for k in v} <= set(meta)
+    assert meta["version.fcl"] == (v["fcl"] or "unknown")
+
+
+# ------------------------------------------------------------------------------- samplers
+def test_random_free_segments_have_free_ends_within_reach():
+    problem = load_problem(PROBLEMS / "seed_2r.yaml")
+    robot = problem.robot
+    segs = bench.random_free_segments(ExactDistance(robot, problem.scene, "planar"), 20, seed=3,
+                                      reach=0.5)
+    oracle = ExactDistance(robot, problem.scene, "coal")  # another backend checks the ends
+    assert len(segs) == 20
+    for qa, qb in segs:
+        assert oracle.distance(qa) > 0 and oracle.distance(qb) > 0
+        assert np.all(np.abs(qb - qa) <= 0.5 + 1e-12)
+        assert np.all(qb >= robot.lower) and np.all(qb <= robot.upper)
+    again = bench.random_free_segments(ExactDistance(robot, problem.scene, "planar"), 20, seed=3,
+                                       reach=0.5)
+    assert all(np.array_equal(a, c) and np.array_equal(b, d) for (a, b), (c, d) in zip(segs, again))
+
+
+# ------------------------------------------------------------------------------- layers
+PACKAGE = ROOT / "cspace_ompl"
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Absolute names of what a source file imports (relative imports resolved), anywhere in it."""
+    package = list(path.relative_to(ROOT).parts[:-1])
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = package[:len(package) - node.level + 1] if node.level else []
+            module = ".".join(base + ([node.module] if node.module else []))
+            out.add(module)
+            out.update(f"{module}.{a.name}" for a in node.names)
+    return out
+
+
+def _imports_bench(path: Path) -> bool:
+    return any(m == "cspace_ompl.bench" or m.startswith("cspace_ompl.bench.")
+               for m in _imported_modules(path))
+
+
+def test_only_the_cli_and_the_bench_package_import_the_bench_package():
+    """Benchmarks are the top layer: nothing below them reaches up."""
+    assert _imports_bench(PACKAGE / "cli.py")  # the scan sees the CLI's function-level import
+    assert "cspace_ompl.versions.library_versions" in _imported_modules(PACKAGE / "maps" / "io.py")
+    offenders = [str(p.relative_to(ROOT)) for p in sorted(PACKAGE.rglob("*.py"))
+                 if PACKAGE / "bench" not in p.parents and p != PACKAGE / "cli.py"
+                 and _imports_bench(p)]
+    assert offenders == []
+
+
+def test_scripts_import_the_installed_package_not_each_other():
+    scripts = sorted((ROOT / "scripts").glob("*.py"))
+    names = {p.stem for p in scripts}
+    assert {"bench_ompl", "bench_local_bounds", "make_results"} <= names
+    for p in scripts:
+        assert "sys.path" not in p.read_text(encoding="utf-8"), p.name
+        assert not {m.split(".")[0] for m in _imported_modules(p)} & names, p.name
+
+
 # ------------------------------------------------------------------------------- make_results
 def _make_results_module():
     import importlib.util
@@ -272,3 +395,4 @@ def test_readme_update_touches_only_the_marked_section(tmp_path):
     plain.write_text("no markers here\n")
     assert not mr.update_readme(plain, "new table")
     assert plain.read_text() == "no markers here\n"
+
