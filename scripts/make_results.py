@@ -178,6 +178,32 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     return "\n".join(lines), "\n".join(readme)
 
 
+def baseline_check(robot_name: str) -> str:
+    """What the MotionBenchMaker baseline's ``isValid`` computed, read off the code that ran it.
+
+    ``cspace-ompl bench mbm`` has no ``--backend``: it plans the baseline with
+    ``plan(approx="exact", motion=...)`` on the robot's default distance backend, whose exact-mode
+    checker (``cspace_ompl.ompl.validity.ExactChecker``) calls ``ExactDistance.in_collision_batch``:
+    the backend's collision-only ``collision_batch`` when it has one, else the signed distance.
+    """
+    from cspace_ompl.distance import default_backend_name, make_backend
+    from cspace_ompl.robot import load_robot
+    from cspace_ompl.scene import Scene
+
+    robot = load_robot(robot_name)
+    name = default_backend_name(robot)
+    backend = make_backend(name, robot, Scene(()))
+    collide = getattr(type(backend), "collision_batch", None)
+    head = f"The baseline's `isValid` is cspace_ompl's exact-mode check on the `{name}` backend"
+    if collide is None:
+        return f"{head}: the exact signed distance (valid when positive), not a collision-only check."
+    how = (": Pinocchio's `computeCollisions`, stopping at the first colliding pair"
+           if "computeCollisions" in (collide.__doc__ or "") else "")
+    return (f"{head}: a collision-only check (`{type(backend).__name__}.collision_batch`{how}), "
+            "the query an OMPL user's own checker makes (`scripts/bench_ompl.py` times one "
+            "written directly against Pinocchio).")
+
+
 def mbm_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: str, command: str,
                 seconds: float) -> tuple[str, str]:
     meta, rows = bench.read_results_csv(csv_path)
@@ -195,10 +221,8 @@ def mbm_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: str, comman
               f"({meta.get('baseline_motion')}). Every returned path was then verified by the "
               "certified segment check; \"collide\" means it found a configuration in "
               "collision, \"uncertified\" that it could neither certify nor find a collision. "
-              "Times and queries are medians over the planned problems. The baseline's `isValid` "
-              "is cspace_ompl's exact signed-distance query; a collision-only check (Pinocchio's "
-              "`computeCollisions`) is cheaper per state, so the baseline's times here are upper "
-              "bounds of what a user's code costs.", ""]
+              "Times and queries are medians over the planned problems. "
+              + baseline_check(str(meta.get("robot"))), ""]
     if skipped:
         lines += [f"{len(skipped)} of {len(problems)} problems have a start or goal that is invalid "
                   "for this robot model (exact check); they are counted, not planned:", ""]

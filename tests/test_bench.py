@@ -396,3 +396,10 @@ def test_readme_update_touches_only_the_marked_section(tmp_path):
     assert not mr.update_readme(plain, "new table")
     assert plain.read_text() == "no markers here\n"
 
+
+def test_results_describe_the_baseline_check_the_code_runs():
+    mr = _make_results_module()
+    coal = mr.baseline_check("panda_collision")
+    assert "`coal` backend: a collision-only check" in coal and "computeCollisions" in coal
+    planar = mr.baseline_check(str(ROOT / "configs" / "robots" / "planar_2r.yaml"))
+    assert "`planar` backend: the exact signed distance" in planar
