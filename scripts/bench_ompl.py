@@ -32,25 +32,23 @@ import argparse
 import json
 import math
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from ompl import base as ob, geometric as og, util as ou
+
+from cspace_ompl.bench.samplers import random_free_segments
+from cspace_ompl.bounds import DisplacementBound
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.maps.selection import MapOptions
+from cspace_ompl.ompl.spaces import make_converters, make_space
+from cspace_ompl.planning import plan, verify
+from cspace_ompl.problem import load_mbm_problem, load_problem
+from cspace_ompl.segment import certify_segment, discrete_segment_check
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ompl import base as ob, geometric as og, util as ou  # noqa: E402
-
-from cspace_ompl.bounds import DisplacementBound  # noqa: E402
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.ompl.spaces import make_converters, make_space  # noqa: E402
-from cspace_ompl.planning import plan, verify  # noqa: E402
-from cspace_ompl.problem import load_mbm_problem, load_problem  # noqa: E402
-from cspace_ompl.segment import certify_segment, discrete_segment_check  # noqa: E402
-
-import pinocchio as pin  # noqa: E402
 
 
 def table(title: str, header: list[str], rows: list[list]) -> None:
@@ -68,24 +66,6 @@ def _fmt(v) -> str:
 
 
 # ================================================================================ isValid
-def random_free_segments(dist: ExactDistance, count: int, seed: int = 1,
-                         reach: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``count`` random segments with collision-free ends: qa uniform in the joint box, qb within
-    ``reach`` rad of it per joint (clipped to the limits)."""
-    robot = dist.robot
-    rng = np.random.default_rng(seed)
-    segs = []
-    while len(segs) < count:
-        qa = rng.uniform(robot.lower, robot.upper)
-        if dist.in_collision(qa):
-            continue
-        qb = np.clip(qa + rng.uniform(-reach, reach, robot.n), robot.lower, robot.upper)
-        if dist.in_collision(qb):
-            continue
-        segs.append((qa, qb))
-    return segs
-
-
 def bench_isvalid(args) -> dict:
     from cspace_ompl.bounds import DisplacementBound
     from cspace_ompl.maps.cells import Certifier
@@ -293,18 +273,19 @@ def bench_inner(args) -> dict:
             problems.append((f"bookshelf_small/{req.stem}", p))
     out = {}
     rows = []
-    for method in ("samples", "tree"):
+    for method in ("covering", "tree"):
         res = []
         for name, p in problems:
             for seed in range(args.seeds):
                 t = time.perf_counter()
-                r = plan(p, approx="inner", method=method, time=args.time, seed=seed)
+                r = plan(p, approx="inner", map_options=MapOptions(method=method), time=args.time,
+                         seed=seed)
                 res.append({"problem": name, "seed": seed, "found": r.found,
                             "time": r.planning_time, "total": time.perf_counter() - t,
                             "queries": r.distance_queries, "checks": r.validity_checks,
                             "certified": r.verification.certified if r.found else None})
         found = [x for x in res if x["found"]]
-        rows.append([{"samples": "lazy sample covering", "tree": "lazy cell tree"}[method],
+        rows.append([{"covering": "lazy sample covering", "tree": "lazy cell tree"}[method],
                      f"{len(found)}/{len(res)}",
                      statistics.median(x["time"] for x in found) * 1e3 if found else math.nan,
                      statistics.median(x["queries"] for x in res),

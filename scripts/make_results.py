@@ -33,10 +33,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cspace_ompl import bench
+from cspace_ompl.bench.tables import percent, to_float, truthy
 
-from cspace_ompl import bench  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
@@ -100,7 +100,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     bounds = list(dict.fromkeys(r["bound"] for r in rows if r["bound"]))
     main_bound = "link" if "link" in bounds else (bounds[0] if bounds else "")
     main = [r for r in rows if r["bound"] in (main_bound, "")]
-    n_star = bench._num(meta.get("predicted_resolution"))
+    n_star = to_float(meta.get("predicted_resolution"))
 
     def first(pred, approx, bound=main_bound):
         xs = [int(r["resolution"]) for r in rows
@@ -108,7 +108,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
         return min(xs) if xs else None
 
     full = lambda r: r["found"] == r["trials"]  # noqa: E731
-    conn = lambda r: bench._truthy(r["free_connected"])  # noqa: E731
+    conn = lambda r: truthy(r["free_connected"])  # noqa: E731
     lines = [f"## Completeness against resolution: `{problem}`", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     if not math_isnan(n_star):
@@ -137,7 +137,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
                          else f"- with the {b} bound: at no N tried.")
     outer = sorted((r for r in main if r["approx"] == "outer"), key=lambda r: int(r["resolution"]))
     if outer:
-        rates = ", ".join(f"{bench._pct(r['invalid_rate'])} at {r['resolution']}" for r in outer)
+        rates = ", ".join(f"{percent(r['invalid_rate'])} at {r['resolution']}" for r in outer)
         facts.append(f"- outer paths failing verification: {rates}. The outer approximation is "
                      "complete, not sound: its colliding configurations lie in UNKNOWN cells, "
                      "whose volume and depth shrink with h, but RRTConnect paths through a narrow "
@@ -162,7 +162,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
             line: list = [n]
             for b in bounds:
                 r = next((x for x in rows if x["bound"] == b and x["resolution"] == str(n)), None)
-                line.append(bench._pct(r["free_fraction"]) if r else "-")
+                line.append(percent(r["free_fraction"]) if r else "-")
             for b in bounds:
                 r = next((x for x in rows if x["bound"] == b and x["resolution"] == str(n)
                           and x["approx"] == "inner"), None)
@@ -178,14 +178,40 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     return "\n".join(lines), "\n".join(readme)
 
 
+def baseline_check(robot_name: str) -> str:
+    """What the MotionBenchMaker baseline's ``isValid`` computed, read off the code that ran it.
+
+    ``cspace-ompl bench mbm`` has no ``--backend``: it plans the baseline with
+    ``plan(approx="exact", motion=...)`` on the robot's default distance backend, whose exact-mode
+    checker (``cspace_ompl.ompl.validity.ExactChecker``) calls ``ExactDistance.in_collision_batch``:
+    the backend's collision-only ``collision_batch`` when it has one, else the signed distance.
+    """
+    from cspace_ompl.distance import default_backend_name, make_backend
+    from cspace_ompl.robot import load_robot
+    from cspace_ompl.scene import Scene
+
+    robot = load_robot(robot_name)
+    name = default_backend_name(robot)
+    backend = make_backend(name, robot, Scene(()))
+    collide = getattr(type(backend), "collision_batch", None)
+    head = f"The baseline's `isValid` is cspace_ompl's exact-mode check on the `{name}` backend"
+    if collide is None:
+        return f"{head}: the exact signed distance (valid when positive), not a collision-only check."
+    how = (": Pinocchio's `computeCollisions`, stopping at the first colliding pair"
+           if "computeCollisions" in (collide.__doc__ or "") else "")
+    return (f"{head}: a collision-only check (`{type(backend).__name__}.collision_batch`{how}), "
+            "the query an OMPL user's own checker makes (`scripts/bench_ompl.py` times one "
+            "written directly against Pinocchio).")
+
+
 def mbm_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: str, command: str,
                 seconds: float) -> tuple[str, str]:
     meta, rows = bench.read_results_csv(csv_path)
     set_name = rows[0]["set"] if rows else "?"
     summary = bench.mbm_summary(rows)
     problems = sorted({r["request"] for r in rows})
-    skipped = sorted({r["request"] for r in rows if bench._truthy(r["skipped"])})
-    notes = {r["request"]: r["note"] for r in rows if bench._truthy(r["skipped"])}
+    skipped = sorted({r["request"] for r in rows if truthy(r["skipped"])})
+    notes = {r["request"]: r["note"] for r in rows if truthy(r["skipped"])}
     lines = [f"## MotionBenchMaker: `{set_name}` (first {len(problems)} problems)", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     lines += [f"Robot `{meta.get('robot')}` (example-robot-data capsules, fingers at 0.04 m). "
@@ -195,10 +221,8 @@ def mbm_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: str, comman
               f"({meta.get('baseline_motion')}). Every returned path was then verified by the "
               "certified segment check; \"collide\" means it found a configuration in "
               "collision, \"uncertified\" that it could neither certify nor find a collision. "
-              "Times and queries are medians over the planned problems. The baseline's `isValid` "
-              "is cspace_ompl's exact signed-distance query; a collision-only check (Pinocchio's "
-              "`computeCollisions`) is cheaper per state, so the baseline's times here are upper "
-              "bounds of what a user's code costs.", ""]
+              "Times and queries are medians over the planned problems. "
+              + baseline_check(str(meta.get("robot"))), ""]
     if skipped:
         lines += [f"{len(skipped)} of {len(problems)} problems have a start or goal that is invalid "
                   "for this robot model (exact check); they are counted, not planned:", ""]
