@@ -92,15 +92,11 @@ def test_the_recorded_command_parses_to_the_same_arguments(tiny):
     assert parser.parse_args(words[1:]) == parser.parse_args(_tiny_argv(out.parent))
 
 
-@pytest.mark.xfail(strict=True, reason="the recorded completeness command leaves out --seed "
-                                       "(kept as it was when bench.py became a package)")
 def test_the_recorded_completeness_command_keeps_the_seed():
     options = bench.CompletenessOptions(resolutions=(8,), seed=5)
     assert "--seed 5" in bench.completeness_command("p.yaml", options, bench.Outputs("r.csv"))
 
 
-@pytest.mark.xfail(strict=True, reason="the recorded mbm command leaves out --planner and "
-                                       "--baseline (kept as it was when bench.py became a package)")
 def test_the_recorded_mbm_command_keeps_planner_and_baseline():
     options = bench.MbmOptions(planner="RRT", baseline=0.01)
     cmd = bench.mbm_command("dir", options, bench.Outputs("r.csv"))

@@ -125,7 +125,8 @@ def completeness_command(problem: str | os.PathLike, options: CompletenessOption
         [("--robot", robot), ("--backend", options.backend),
          ("--resolutions", _join(options.resolutions)), ("--bounds", _join(options.bounds)),
          ("--approx", _join(options.approxes)), ("--planners", _join(options.planners)),
-         ("--trials", options.trials), ("--time", options.time), ("--out", outputs.csv),
+         ("--trials", options.trials), ("--time", options.time), ("--seed", options.seed),
+         ("--out", outputs.csv),
          ("--plot", outputs.plot), ("--ompl-log", outputs.ompl_log)])
 
 
@@ -259,6 +260,7 @@ def mbm_command(dir: str | os.PathLike, options: MbmOptions, outputs: Outputs) -
         ["cspace-ompl", "bench", "mbm", dir],
         [("--robot", options.robot), ("--approx", _join(options.approxes)),
          ("--limit", options.limit), ("--time", options.time), ("--seed", options.seed),
+         ("--planner", options.planner), ("--baseline", options.baseline),
          ("--out", outputs.csv), ("--plot", outputs.plot), ("--ompl-log", outputs.ompl_log)])
 
 
