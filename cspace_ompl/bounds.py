@@ -2,129 +2,44 @@
 
 This module is the soundness core of cspace_ompl. Everything certified (FREE and OCCUPIED cells,
 free regions around samples, certified segments) is one distance query plus one of these bounds.
-The proofs are written next to the code that applies them; ``docs/bounds.md`` collects them.
+Each bound is derived in the docstring of the function that applies it, inequalities written out;
+``docs/bounds.md`` is generated from those docstrings by ``scripts/make_bounds_doc.py``.
 
-Notation. Planning joints j = 1..n, robot geometries (bodies) g. For a planning configuration q,
-p_g(x, q) is the world position of the body point x. A *cell* is a box with centre c and
-half-widths delta (delta_j >= 0); a *segment* is the straight line from q_a to q_b.
+Notation. Planning joints j = 1..n (revolute and continuous: angles [rad]; prismatic: positions
+[m]). Robot geometries (bodies) g, each rigidly attached to one Pinocchio joint k(g), its parent
+joint; obstacles o. A *pair* p is a robot-obstacle pair (g, o) or a self pair (g, h); the distance
+backends return its signed distance d_p(q) [m] (negative: minus the penetration depth, where the
+pair is two convex solids) up to an absolute error tol [m]. For a planning configuration q,
+p_g(x, q) is the world position of the body point x. A *cell* is a box
+Box(c, delta) = {q : |q_j - c_j| <= delta_j for every j} with centre c and half-widths
+delta_j >= 0; a *segment* is the straight line from q_a to q_b. R[g, j] is the per-joint radius
+(item 1) and B_p(dq) pair p's displacement bound for the joint offsets |dq| (item 2).
 
-1. Per-joint radius (R[g, j]).
-   If j is revolute, R[g, j] >= sup over all q and all x in g of dist(p_g(x, q), axis_j(q)).
-   If j is prismatic, R[g, j] = 1. If j does not move g, R[g, j] = 0.
-   Along any C-space path q(t), the body point moves with velocity
-   sum_j J_j(x, q) qdot_j with |J_j| = dist(p, axis_j) <= R[g, j] (revolute) or |J_j| = 1
-   (prismatic), so  |p_g(x, q) - p_g(x, q')| <= sum_j R[g, j] |q_j - q'_j|  along the straight
-   segment from q' to q (integrate the speed; the segment is inside the cell, or is the segment).
+Index. Other docstrings cite these as "bounds.py, item N"; each proof is in the docstring named.
 
-   How R[g, j] is bounded (revolute j), with k the body's parent joint and j = m_0, m_1, ..., m_r = k
-   the chain of joints from j down to k (Pinocchio ``supports``): the vector from a point o_j on
-   the axis (the joint frame's origin) to p is the sum of the hops t_{m_1}, ..., t_{m_r} (joint
-   placement translations, rotated by whatever the intermediate joints do; each has a fixed
-   length), the travel s_m of prismatic joints in the chain (|s_m| <= travel_m, below), and
-   finally t_g + R_g x (the geometry placement and the point in the geometry frame).
-   dist(p, axis_j) = |P_j (p - o_j)| with P_j the projection orthogonal to the axis; P_j is a
-   seminorm, so the triangle inequality splits the sum. The first vector (t_{m_1}, or t_g when
-   j = k) is fixed in joint j's own frame, where the axis is fixed too, so its term is exactly
-   |P_j t|; every later term is bounded by its full length. Hence
-       R[g, j] = |P_j t_first| + sum_{later hops} |t_m| + sum_{prismatic m in chain} travel_m
-                 + |t_g| (when j != k) + r_g,
-   where r_g = sup_{x in g} |x| is the body's bounding radius about its own frame origin
-   (:func:`bounding_radius`). For a planning prismatic joint m, travel_m = max(|lower|, |upper|)
-   + 1e-6 (upper - lower) + 1e-12: the bound holds for positions up to that margin beyond the
-   limits, which covers the grid's inflated boundary cells and lookups (grid.py: at most
-   5e-7 (upper - lower) beyond) and the 1e-12 that configuration checks allow; beyond it the
-   radius can be exceeded (a slider pulled out along a spinning link), so nothing may certify
-   configurations farther out (segment.py refuses them; the maps answer UNKNOWN there).
-   For the seed's 2R arm (segments of length l1, l2) this gives
-   R[link1, 1] = l1, R[link2, 1] = l1 + l2, R[link2, 2] = l2: the per-joint constants of the
-   errata (item 1).
+1. Per-joint radii R[g, j]: along a straight motion dq every point of g moves by at most
+   sum_j R[g, j] |dq_j|. Proof: :func:`joint_radii`; the prismatic travel and its margin beyond
+   the limits: :func:`_prismatic_travel`; the body radius: :func:`bounding_radius`.
+2. Pair displacement bounds B_p (``link``, ``joint``, ``global``; self pairs):
+   :func:`_pair_coefficients` and :meth:`DisplacementBound.pair_bounds`.
+3. Certificates: FREE and OCCUPIED cells, :func:`classify_cells`; a free straight segment
+   (SEGMENT), :func:`certify_segment_pairs`.
+4. Local radii (the ``link`` kind refined around a configuration): :class:`LocalRadii` (the
+   claim, its proof, two centres), its hulls (:func:`hull_points`), the pieces its constructor
+   prepares (:func:`_anchor_frames`, :func:`_hull_matrix`, :func:`_axis_bases`,
+   :func:`_fp_allowance`, :class:`_LinkPairRule`) and the sum over the joints below
+   (:meth:`LocalRadii.below_sum`).
 
-2. Cell/segment displacement of a pair.
-   Robot-obstacle pair (g, o): every point of g moves by at most rho_g = sum_j R[g, j] |dq_j|.
-   Self pair (g, h): the relative pose of g and h depends only on the joints that move exactly one
-   of them (the symmetric difference of their ancestor sets A_g, A_h), so fix the shared joints at
-   c: then g's points move by at most sum_{j in A_g \\ A_h} R[g, j] |dq_j| and h's by
-   sum_{j in A_h \\ A_g} R[h, j] |dq_j|; the pair bound is their sum.
-   For the ``joint`` bound every pair uses Rj = max_g R[g, j] on all joints; for the ``global``
-   bound every pair uses L * |dq|_2 with L = |(Rj)_j|_2, which is >= sum_j Rj |dq_j| by
-   Cauchy-Schwarz (the seed's rule d > L r with r the Euclidean radius of the cell, and the
-   errata's constant sqrt((l1 + l2)^2 + l2^2) for the 2R arm). A self pair never needs more than
-   sum_j Rj |dq_j|, since each joint of the symmetric difference is counted once.
-   Consequently link >= joint >= global in certified volume, pair by pair.
+Applied elsewhere: the certified segment check, ``cspace_ompl/segment.py``
+(:func:`~cspace_ompl.segment.certify_segment`, steps 0-5); the FREE and OCCUPIED balls of sample
+coverings (module docstring of ``cspace_ompl/maps/covering.py``); witness depths
+(``cspace_ompl/distance/witness.py``).
 
-3. Certification (applied in :func:`classify_cells` and :func:`certify_segment_pairs`).
-   FREE. Distances are 1-Lipschitz in point displacement: if every point of g moves by at most
-   rho_g and of h by rho_h, d(g', h') >= d(g, h) - rho_g - rho_h. So if for every pair
-   d(c) - tol > B_pair(delta), every configuration of the cell is collision-free (tol is the
-   backend's absolute error).
-   OCCUPIED. Let two convex bodies A, B have penetration depth PD at c and let every point of A
-   move by at most rho_A and of B by at most rho_B (rigid motions keep them convex). If the moved
-   bodies were disjoint, a hyperplane (n, beta) would separate them: h_{A'}(n) <= beta <=
-   min_{B'} n.y, and since each point moved by at most rho, h_A(n) <= beta + rho_A and
-   min_B n.y >= beta - rho_B, so translating A by (rho_A + rho_B) along -n separates A and B:
-   PD <= rho_A + rho_B. Contrapositive: PD - tol > B_pair(delta) for one pair of convex solids
-   means every configuration of the cell collides. Pairs without a true depth (meshes) never
-   certify OCCUPIED.
-   SEGMENT. On the segment q(t) = q_a + t (q_b - q_a), a pair's distance is at least
-   max(d_a - t rho, d_b - (1 - t) rho) >= (d_a + d_b - rho) / 2 with rho the pair bound for
-   |q_b - q_a|, so d_a + d_b - 2 tol > rho (with d_a, d_b > tol) proves the whole segment free.
-
-4. Local radii (the ``link`` kind's configuration-local refinement, :class:`LocalRadii`).
-   R[g, j] holds over every configuration; over a small region a much smaller number does.
-   Region: a convex set Q of configurations within the joint limits (where R holds, item 1),
-   containing a centre c and contained in the box Box(c, dq) = {q : |q_k - c_k| <= dq_k for
-   every k} (planning coordinates, continuous joints unwrapped: forward kinematics only reads
-   cos and sin of them); for a cell, Q is the cell itself, Box(c, delta). For body g
-   and planning joint j let below_g(j) be the planning joints of g's chain strictly distal to j:
-   from j (exclusive) down to g's parent joint (inclusive; prismatic ones included);
-   non-planning joints are held at their fixed values and never move. Let
-   A[g, j](c) >= sup_{x in g} dist(p_g(x, c), axis_j(c)). Passes: rho^0 = R and, for revolute j,
-       rho^{i+1}[g, j] = min(rho^i[g, j], A[g, j](c) + sum_{k in below_g(j)} rho^i[g, k] dq_k),
-   other entries unchanged (1 for prismatic joints moving g, 0 for joints not moving g).
-   Claim: if every rho^i[g, k] bounds dist(p_g(x, q), axis_k(q)) for all x in g and q in Q,
-   so does every rho^{i+1}[g, j]. (rho^0 = R does, item 1; so every pass is valid, each at
-   least as tight as the one before; after as many passes as g's chain is deep they are the
-   distal-first recursion Rl[g, j] = min(R[g, j], A[g, j](c) + sum_k Rl[g, k] dq_k).)
-   Proof. Let F_j(q) be joint j's frame in the world (after j's own motion) and
-   y(x, q) = F_j(q)^{-1} p_g(x, q) the point in that frame. There the axis is the fixed line
-   through the origin along u_j (the joint's own rotation maps it onto itself), and rigid motions
-   preserve distances, so dist(p_g(x, q), axis_j(q)) = |P_j y(x, q)| with P_j the projection
-   orthogonal to u_j. y is the product of the placements and joint motions of below_g(j), then
-   the geometry placement, applied to x: a shorter kinematic chain rooted at frame j, depending on
-   the coordinates of below_g(j) only (j's own coordinate and the joints above j only move
-   frame j itself). Its joint axes are the world axes mapped by the same rigid motion
-   F_j(q)^{-1}, so the speed of y due to joint k is dist(p_g(x, q), axis_k(q)) <= rho^i[g, k]
-   for revolute k and 1 = rho^i[g, k] for prismatic k, exactly as in item 1. The straight path
-   from c to q stays in the convex Q, so integrating the speed gives
-   |y(x, q) - y(x, c)| <= sum_{k in below_g(j)} rho^i[g, k] |q_k - c_k|, and since P_j is linear
-   with |P_j v| <= |v|, |P_j y(x, q)| <= |P_j y(x, c)| + sum_k rho^i[g, k] dq_k
-   <= A[g, j](c) + sum_k rho^i[g, k] dq_k. rho^i[g, j] bounds the same quantity, hence the min.
-   The sum over below_g(j): Pinocchio numbers a parent joint before its children, so in the
-   order of increasing joint id the planning joints of g's chain after j are exactly
-   below_g(j); joints outside the chain have rho = R = 0 for g, and when j itself is outside
-   the chain rho[g, j] = R[g, j] = 0 whatever the sum. So the sum is a reverse exclusive
-   cumulative sum along that order, for any kinematic tree (:meth:`LocalRadii.below_sum`).
-   A[g, j](c) is evaluated from a hull description of g: points K_g and a radius e_g with
-   g inside conv(K_g) + ball(e_g) in the geometry frame (sphere {0}, r; capsule, cylinder, cone
-   {+-h e_z}, r: every point lies within r of the axis segment; box: its 8 corners, 0; meshes and
-   convex polytopes: the 8 corners of their vertices' bounding box, 0: every point is a convex
-   combination of vertices; ellipsoid {0}, largest radius). The distance to a line is convex
-   and 1-Lipschitz, so sup_{x in g} dist(p_g(x, c), axis_j(c)) <= max_{z in K_g} dist(p_g(z, c),
-   axis_j(c)) + e_g. Forward kinematics runs in floating point (errors ~1e-15 m on a 1 m arm):
-   A is raised by 1e-9 (1 + reach) [m], reach >= every world coordinate norm involved (the sum of
-   all joint placement lengths, prismatic travels and the largest hull extent).
-   Consequences. Every rule of items 1-3 reads R only through a bound on dist(p, axis_j) along a
-   straight motion from the centre to a configuration of the cell: item 1's integration, item 2's
-   self pairs (the configuration with the shared joints set back to c is still in the box: each
-   of its coordinates is one of c's or q's), the FREE, OCCUPIED and witness certificates. So Rl
-   replaces R in all of them for a cell Box(c, delta), with A(c) and dq = delta.
-   Two centres. If Q contains c0 and c1 and lies in Box(c0, dq) and in Box(c1, dq), running
-   the claim on Q from both centres bounds dist(p, axis_j) on Q by A(c0) + sum rho dq and by
-   A(c1) + sum rho dq: the claim holds with A = min(A(c0), A(c1)). A segment piece uses its two
-   evaluated ends (segment.py, certify_segment, step 2b).
-   ``global`` and ``joint`` keep their configuration-free meaning (items 1-2); only ``link``
-   bounds carry local radii (:attr:`DisplacementBound.local`), and Rl <= R elementwise, so a
-   local link bound is never looser than the link bound.
+Not claimed. A sample covering used as an *outer* approximation is only one when every free
+configuration lies within the covering radius of a sample (the samples' dispersion in the free
+space is at most that radius), which finitely many samples cannot show: outer coverings are
+heuristic and reported as such. The volume fractions of coverings are Monte Carlo estimates (each
+label is exact; the volume of a union of balls is estimated).
 """
 
 from __future__ import annotations
@@ -165,7 +80,13 @@ def local_radii_pay(robot: Robot) -> bool:
 
 
 def bounding_radius(shape) -> float:
-    """sup_{x in shape} |x| [m]: radius of the ball about the geometry's frame origin holding it."""
+    """r = sup_{x in shape} |x| [m]: radius of the ball about the geometry's frame origin holding it.
+
+    Exact for spheres (r), capsules (r + half length), boxes (half diagonal), cylinders and cones
+    (hypot(r, half length)) and ellipsoids (largest radius). For triangle meshes and convex
+    polytopes every point is a convex combination of vertices and |.| is convex, so the supremum
+    is the largest vertex norm.
+    """
     kind = type(shape).__name__
     if kind == "Sphere":
         return float(shape.radius)
@@ -186,11 +107,45 @@ def bounding_radius(shape) -> float:
 
 
 def joint_radii(robot: Robot) -> np.ndarray:
-    """R[g, j] of the module docstring, (G, n), for every robot geometry and planning joint.
+    """Item 1: the per-joint radii R[g, j], (G, n), for every robot geometry and planning joint.
 
     R[g, j] [m/rad] bounds the distance of geometry g's points to joint j's axis over every
-    configuration (revolute and continuous joints); 1 [m/m] for prismatic joints moving g; 0 when
-    j does not move g.
+    configuration whose prismatic joints are within their travel (:func:`_prismatic_travel`), for
+    revolute and continuous j; R[g, j] = 1 [m/m] for a prismatic j moving g; R[g, j] = 0 when j
+    does not move g.
+
+    Claim. Along any straight C-space motion from q' to q (prismatic joints within their travel),
+    every point x of g satisfies
+
+        |p_g(x, q) - p_g(x, q')| <= sum_j R[g, j] |q_j - q'_j|.
+
+    Proof. Along q(t) the point moves with velocity sum_j J_j(x, q) qdot_j. For a revolute joint
+    J_j = u_j x (p - o_j) (u_j the unit axis, o_j a point on it), of norm dist(p, axis_j) <=
+    R[g, j]; for a prismatic joint J_j is the unit axis, of norm 1; a joint that does not move g
+    has J_j = 0. Integrating the speed along the straight motion gives the claim.
+
+    Bounding dist(p, axis_j), revolute j. Let k = k(g) and j = m_0, m_1, ..., m_r = k the chain of
+    joints from j down to k (Pinocchio ``supports``). The vector from o_j (joint j's frame origin)
+    to p is the sum of the hops t_{m_1}, ..., t_{m_r} (joint placement translations, rotated by
+    whatever the intermediate joints do; each has a fixed length), the travel s_m of the prismatic
+    joints m of the chain (|s_m| <= travel_m), and finally t_g + R_g x (the geometry placement and
+    the point in the geometry frame). dist(p, axis_j) = |P_j (p - o_j)| with P_j the projection
+    orthogonal to the axis; P_j is a seminorm, so the triangle inequality splits the sum. The
+    first vector (t_{m_1}, or t_g when j = k) is fixed in joint j's own frame, where the axis is
+    fixed too, so its term is exactly |P_j t_first|; every later term is bounded by its full
+    length. Hence
+
+        R[g, j] = |P_j t_first| + sum_{later hops} |t_m| + sum_{prismatic m in chain} travel_m
+                  + |t_g| (when j != k) + r_g,
+
+    with r_g = sup_{x in g} |x| the body's bounding radius about its own frame origin
+    (:func:`bounding_radius`).
+
+    Example: the planar 2R arm (``configs/robots/planar_2r.yaml``, segments of length
+    l1 = 1.0 m and l2 = 0.7 m) gets R[link1, 1] = l1, R[link2, 1] = l1 + l2, R[link2, 2] = l2.
+    In the Euclidean joint metric its single Lipschitz constant is therefore
+    |(l1 + l2, l2)|_2 = sqrt((l1 + l2)^2 + l2^2) = 1.838 m/rad (reached with the arm stretched),
+    not l1 + l2 = 1.7, which is the constant of the L1 joint metric.
     """
     model = robot.model
     geoms = robot.geom_model.geometryObjects
@@ -226,8 +181,16 @@ def joint_radii(robot: Robot) -> np.ndarray:
 
 
 def _prismatic_travel(robot: Robot) -> dict[int, float]:
-    """Largest |position| [m] of every prismatic joint (planning: over its bounds widened by the
-    margin of the module docstring, item 1; fixed: its value)."""
+    """travel_m [m], the largest |position| of every prismatic joint m, for :func:`joint_radii`.
+
+    A fixed prismatic joint: |its value|. A planning prismatic joint:
+    travel_m = max(|lower|, |upper|) + 1e-6 (upper - lower) + 1e-12, so item 1 holds for
+    positions up to that margin beyond the limits, which covers the grid's inflated boundary
+    cells and lookups (``maps/grid.py``: at most 5e-7 (upper - lower) beyond) and the 1e-12 that
+    configuration checks allow. Beyond it the radius can be exceeded (a slider pulled out along a
+    spinning link), so nothing may certify configurations farther out: the certified segment
+    check refuses them (``segment.py``, step 0) and the maps answer UNKNOWN there.
+    """
     model = robot.model
     planning = {p.joint_id: p for p in robot.planning_joints}
     out: dict[int, float] = {}
@@ -250,7 +213,12 @@ _LOCAL_FP_SLACK = 1e-9
 def hull_points(shape) -> tuple[np.ndarray, float]:
     """(K, e): points K (k, 3) [m] and a radius e [m] with shape inside conv(K) + ball(e).
 
-    In the geometry's own frame; module docstring, item 4. Used by :class:`LocalRadii`.
+    In the geometry's own frame, for the axis distances A of item 4 (:class:`LocalRadii`).
+    Sphere: {0} and its radius. Capsule, cylinder, cone: the axis segment's ends {+-h e_z} and
+    the radius r (every point lies within r of the axis segment). Box: its 8 corners and 0.
+    Ellipsoid: {0} and its largest radius. Triangle meshes and convex polytopes: the 8 corners
+    of their vertices' bounding box and 0 (every point is a convex combination of vertices, all
+    inside that box). Any other shape: {0} and :func:`bounding_radius`.
     """
     kind = type(shape).__name__
     if kind == "Sphere":
@@ -276,21 +244,73 @@ def hull_points(shape) -> tuple[np.ndarray, float]:
 
 
 class LocalRadii:
-    """Configuration-local joint radii Rl[g, j] over a box Box(c, dq) (module docstring, item 4).
+    """Item 4: configuration-local joint radii Rl[g, j] over a region around a centre c.
 
-    Two steps, so that callers can reuse the configuration-dependent part:
-    :meth:`axis_distances` (one forward kinematics per centre: A[g, j](c)) and :meth:`radii`
-    (the refinement passes with the offsets dq); :meth:`pair_bounds` applies item 2's ``link``
-    rule to the result. Vectorised over configurations; about 50-100 us per call on the Panda
-    (numpy overhead dominates), which is why :data:`LOCAL_RADII_DEFAULT` keeps them for robots
-    whose distance queries cost far more.
+    R[g, j] (item 1) holds over every configuration; over a small region a much smaller number
+    does. Two steps, so that callers can reuse the configuration-dependent part:
+    :meth:`axis_distances` (one forward kinematics per centre: A[g, j](c)) and :meth:`radii` (the
+    refinement passes with the offsets dq); :meth:`pair_bounds` applies item 2's ``link`` rule to
+    the result. Vectorised over configurations; about 50-100 us per call on the Panda (numpy
+    overhead dominates), which is why :data:`LOCAL_RADII_DEFAULT` keeps them for robots whose
+    distance queries cost far more.
+
+    Region. A convex set Q of configurations within the joint limits (where R holds, item 1),
+    containing a centre c and contained in the box Box(c, dq) = {q : |q_k - c_k| <= dq_k for every
+    k} (planning coordinates, continuous joints unwrapped: forward kinematics only reads cos and
+    sin of them); for a cell, Q is the cell itself, Box(c, delta). For body g and planning joint j
+    let below_g(j) be the planning joints of g's chain strictly distal to j: from j (exclusive)
+    down to g's parent joint (inclusive; prismatic ones included); non-planning joints are held at
+    their fixed values and never move. Let A[g, j](c) >= sup_{x in g} dist(p_g(x, c), axis_j(c))
+    (:meth:`axis_distances`). Passes: rho^0 = R and, for revolute j,
+
+        rho^{i+1}[g, j] = min(rho^i[g, j], A[g, j](c) + sum_{k in below_g(j)} rho^i[g, k] dq_k),
+
+    other entries unchanged (1 for prismatic joints moving g, 0 for joints not moving g).
+
+    Claim. If every rho^i[g, k] bounds dist(p_g(x, q), axis_k(q)) for all x in g and q in Q, so
+    does every rho^{i+1}[g, j]. (rho^0 = R does, item 1; so every pass is valid, each at least as
+    tight as the one before; after as many passes as g's chain is deep they are the distal-first
+    recursion Rl[g, j] = min(R[g, j], A[g, j](c) + sum_k Rl[g, k] dq_k).)
+
+    Proof. Let F_j(q) be joint j's frame in the world (after j's own motion) and
+    y(x, q) = F_j(q)^{-1} p_g(x, q) the point in that frame. There the axis is the fixed line
+    through the origin along u_j (the joint's own rotation maps it onto itself), and rigid motions
+    preserve distances, so dist(p_g(x, q), axis_j(q)) = |P_j y(x, q)| with P_j the projection
+    orthogonal to u_j. y is the product of the placements and joint motions of below_g(j), then
+    the geometry placement, applied to x: a shorter kinematic chain rooted at frame j, depending
+    on the coordinates of below_g(j) only (j's own coordinate and the joints above j only move
+    frame j itself). Its joint axes are the world axes mapped by the same rigid motion
+    F_j(q)^{-1}, so the speed of y due to joint k is dist(p_g(x, q), axis_k(q)) <= rho^i[g, k]
+    for revolute k and 1 = rho^i[g, k] for prismatic k, exactly as in item 1. The straight path
+    from c to q stays in the convex Q, so integrating the speed gives
+    |y(x, q) - y(x, c)| <= sum_{k in below_g(j)} rho^i[g, k] |q_k - c_k|, and since P_j is linear
+    with |P_j v| <= |v|,
+
+        |P_j y(x, q)| <= |P_j y(x, c)| + sum_k rho^i[g, k] dq_k <= A[g, j](c) + sum_k rho^i[g, k] dq_k.
+
+    rho^i[g, j] bounds the same quantity, hence the min.
+
+    Consequences. Every rule of items 1-3 reads R only through a bound on dist(p, axis_j) along a
+    straight motion from the centre to a configuration of the cell: item 1's integration, item 2's
+    self pairs (the configuration with the shared joints set back to c is still in the box: each
+    of its coordinates is one of c's or q's), the FREE, OCCUPIED and witness certificates. So Rl
+    replaces R in all of them for a cell Box(c, delta), with A(c) and dq = delta.
+
+    Two centres. If Q contains c0 and c1 and lies in Box(c0, dq) and in Box(c1, dq), running the
+    claim on Q from both centres bounds dist(p, axis_j) on Q by A(c0) + sum rho dq and by
+    A(c1) + sum rho dq: the claim holds with A = min(A(c0), A(c1)). A segment piece uses its two
+    evaluated ends (``segment.py``, step 2b).
+
+    ``global`` and ``joint`` keep their configuration-free meaning (items 1-2); only ``link``
+    bounds carry local radii (:attr:`DisplacementBound.local`), and Rl <= R elementwise, so a
+    local link bound is never looser than the link bound.
 
     Args:
         robot: The robot.
         R: Its global radii (G, n) from :func:`joint_radii`.
         pairs: The pair list that :meth:`pair_bounds` answers for.
-        passes: Refinement passes of :meth:`radii` (item 4; every pass is a valid bound, and
-            the chain's depth of passes reaches the exact recursion).
+        passes: Refinement passes of :meth:`radii` (every pass is a valid bound, and the chain's
+            depth of passes reaches the exact recursion).
     """
 
     def __init__(self, robot: Robot, R: np.ndarray, pairs: tuple[Pair, ...] = (),
@@ -303,97 +323,38 @@ class LocalRadii:
         model = robot.model
         self._model = model
         self._data = model.createData()  # private: robot.data is shared with other callers
-        geoms = robot.geom_model.geometryObjects
         G, n = self.R.shape
         self._G, self._n = G, n
         pjs = robot.planning_joints
         revolute = np.array([p.kind != PRISMATIC for p in pjs], dtype=bool)
         jid = np.array([p.joint_id for p in pjs], dtype=int)
-        # Frames read after forward kinematics: the planning joints only (slot 0 is the
-        # universe, the identity). A geometry hangs from its anchor, the nearest planning joint
-        # in its chain (or the universe); the joints in between are held fixed, so the anchor ->
-        # geometry placement is a constant, taken from the forward kinematics at q_fixed.
-        planning = set(jid.tolist())
-        self._frames = sorted(planning)
-        slot = {j: i + 1 for i, j in enumerate(self._frames)}
-        slot[0] = 0
-        data0 = model.createData()
-        pin.forwardKinematics(model, data0, robot.q_fixed)
-        anchors = []
-        for g in geoms:
-            anchors.append(max((j for j in model.supports[g.parentJoint] if j in planning),
-                               default=0))
-        self._pslot = np.array([slot[a] for a in anchors], dtype=int)
-        self._jslot = np.array([slot[j] for j in jid], dtype=int)
-        # Hull points (item 4) in the anchor's frame, homogeneous, padded by repetition to a
-        # common count K: (G, 4, K); radii e_g.
-        hulls = [hull_points(g.geometry) for g in geoms]
-        K = max((len(h[0]) for h in hulls), default=1)
-        pts = np.ones((G, 4, K))
-        for gi, (g, (H, _)) in enumerate(zip(geoms, hulls)):
-            M = data0.oMi[anchors[gi]].actInv(data0.oMi[g.parentJoint]) * g.placement
-            inanchor = H @ np.asarray(M.rotation).T + np.asarray(M.translation)
-            pts[gi, :3] = inanchor[np.arange(K) % len(inanchor)].T
-        self._pts, self._K = pts, K
-        # All hull points in one block matrix, geometry-major (g, k) columns, so that one matrix
-        # product maps the stacked frames [H_0 ... H_F] (4, 4 (F + 1)) to every world point.
-        F1 = len(self._frames) + 1
-        Zbd = np.zeros((4 * F1, G * K))
-        for gi in range(G):
-            sl = int(self._pslot[gi])
-            Zbd[4 * sl:4 * sl + 4, gi * K:(gi + 1) * K] = pts[gi]
-        self._Zbd = Zbd
+        self._frames, self._pslot, self._jslot, placements = _anchor_frames(robot, jid)
+        hulls = [hull_points(g.geometry) for g in robot.geom_model.geometryObjects]
+        self._pts, self._Zbd = _hull_matrix(hulls, placements, self._pslot, len(self._frames) + 1)
+        self._K = self._pts.shape[2]
         e = np.array([h[1] for h in hulls], dtype=np.float64)
-        # An orthonormal basis (b1, b2) of the plane orthogonal to each axis, in the joint's own
-        # frame: (n, 3, 2). dist(p, axis_j) = |(R_j B_j)^T (p - o_j)|.
-        axis = np.array([p.axis for p in pjs], dtype=np.float64).reshape(n, 3)
-        basis = np.zeros((n, 3, 2))
-        for j in range(n):
-            _, _, vt = np.linalg.svd(axis[j][None, :])
-            basis[j] = vt[1:].T
-        self._basis = basis
+        self._basis = _axis_bases(np.array([p.axis for p in pjs], dtype=np.float64).reshape(n, 3))
         self._eye = np.eye(4)
-        # Floating-point allowance: 1e-9 (1 + reach) [m] with reach >= every world coordinate
-        # norm involved (|p|, |o_j| <= the sum of all hop lengths, travels and hull extents).
-        travel = _prismatic_travel(robot)
-        reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
-                    for j in range(1, model.njoints)) + sum(travel.values())
-        reach += float(max((np.linalg.norm(pts[g, :3], axis=0).max() + e[g] for g in range(G)),
-                           default=0.0))
-        self._fp = _LOCAL_FP_SLACK * (1.0 + reach)
+        self._fp = _fp_allowance(robot, self._pts, e)
         # Added to the hull distances: e_g + fp; +inf on prismatic columns so that
         # min(R, A + S) keeps R = 1 there. Revolute joints that do not move g have R = 0.
         self._add = np.where(revolute[None, :], e[:, None] + self._fp, np.inf)
-        # Sums over below_g(j): in the column order of increasing joint id (Pinocchio numbers a
-        # parent before its children) the planning joints of g's chain after j are exactly
-        # below_g(j) when j is in the chain (when it is not, R[g, j] = 0 and so Rl[g, j] = 0),
-        # and a joint outside g's chain contributes Rl[g, k] = R[g, k] = 0. So the sum is a
-        # reverse exclusive cumulative sum in that order, for any kinematic tree.
+        # The column order of increasing joint id, for below_sum.
         self._order = np.argsort(jid, kind="stable")
         self._sorted = bool(np.all(self._order == np.arange(n)))
         self._unorder = np.argsort(self._order)
-        # Item 2's link rule: an obstacle pair takes its geometry's rho_g = sum_j Rl[g, j] |dq_j|;
-        # a self pair sums Rl |dq| over the joints moving exactly one of its two geometries.
-        # (Gathers and masked sums, not one (G n, P) matrix product: BLAS threads on a product
-        # that size cost milliseconds on a busy machine.)
-        moves = self.R > 0
-        self._n_pairs = len(pairs)
-        self._obs_cols = np.array([k for k, pr in enumerate(pairs) if not pr.self_pair], dtype=int)
-        self._obs_g = np.array([pr.a for pr in pairs if not pr.self_pair], dtype=int)
-        slf = [pr for pr in pairs if pr.self_pair]
-        self._self_cols = np.array([k for k, pr in enumerate(pairs) if pr.self_pair], dtype=int)
-        self._self_a = np.array([pr.a for pr in slf], dtype=int)
-        self._self_b = np.array([pr.b for pr in slf], dtype=int)
-        self._mask_a = np.array([moves[pr.a] & ~moves[pr.b] for pr in slf], dtype=np.float64
-                                ).reshape(len(slf), n)
-        self._mask_b = np.array([moves[pr.b] & ~moves[pr.a] for pr in slf], dtype=np.float64
-                                ).reshape(len(slf), n)
+        self._rule = _LinkPairRule.build(self.R > 0, pairs)
 
     def axis_distances(self, C: np.ndarray) -> np.ndarray:
         """A[g, j](c) [m], (m, G, n): a bound on sup_{x in g} dist(p_g(x, c), axis_j(c)).
 
-        One forward kinematics per configuration. Includes e_g and the floating-point allowance
-        of the module docstring, item 4; +inf on prismatic joints (whose radius stays 1).
+        One forward kinematics per configuration: the world hull points of every body
+        (:func:`_hull_matrix`, one matrix product for all) and their distances to every axis in
+        the plane orthogonal to it (:func:`_axis_bases`). Each distance to a line is convex and
+        1-Lipschitz, so the largest over a body's hull points K_g plus its radius e_g bounds the
+        distance of every point of conv(K_g) + ball(e_g), which holds the body
+        (:func:`hull_points`). Includes the floating-point allowance (:func:`_fp_allowance`);
+        +inf on prismatic joints (whose radius stays 1).
         """
         C = np.asarray(C, dtype=np.float64).reshape(-1, self._n)
         m, G, n, K = C.shape[0], self._G, self._n, self._K
@@ -420,7 +381,14 @@ class LocalRadii:
 
     def below_sum(self, X: np.ndarray) -> np.ndarray:
         """S[..., g, j] = sum over k in below_g(j) of X[..., g, k], for X (..., G, n) that is
-        zero wherever joint k does not move geometry g (see __init__)."""
+        zero wherever joint k does not move geometry g.
+
+        Pinocchio numbers a parent joint before its children, so in the order of increasing joint
+        id the planning joints of g's chain after j are exactly below_g(j) when j is in the chain;
+        when it is not, R[g, j] = 0 and so Rl[g, j] = 0 whatever the sum; and a joint k outside
+        g's chain has X[g, k] = 0 (R[g, k] = 0). So the sum is a reverse exclusive cumulative sum
+        in that order, for any kinematic tree.
+        """
         if not self._sorted:
             X = X[..., self._order]
         S = np.zeros_like(X)
@@ -436,8 +404,8 @@ class LocalRadii:
             box: Half-widths (m, n) or (n,) [rad or m]; absolute values are used.
 
         Pass 1 sums the global R of the joints below; every later pass the previous pass's Rl
-        (item 4: each is a valid bound, each at least as tight as the one before; as many
-        passes as the chain is deep give the exact distal-first recursion).
+        (the passes of the class docstring: each is a valid bound, each at least as tight as the
+        one before; as many passes as the chain is deep give the exact distal-first recursion).
         """
         box = np.abs(np.asarray(box, dtype=np.float64)).reshape(-1, 1, self._n)
         Rl = np.minimum(self.R, A + self.below_sum(self.R * box))
@@ -454,16 +422,200 @@ class LocalRadii:
     def pair_bounds_with(self, Rl: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Item 2's ``link`` rule [m], (m, P), for joint offsets |dq| (m, n) or (n,) with radii
         Rl (m, G, n) that hold on a region containing every motion the certificate integrates
-        over (for instance :meth:`radii` of a larger box)."""
+        over (for instance :meth:`radii` of a larger box). Linear in |dq| for fixed radii."""
         dq = np.abs(np.asarray(dq, dtype=np.float64)).reshape(-1, self._n)
-        W = Rl * dq[:, None, :]  # (m, G, n): Rl[g, j] |dq_j|
-        out = np.empty((W.shape[0], self._n_pairs))
-        if self._obs_cols.size:
-            out[:, self._obs_cols] = W.sum(axis=2)[:, self._obs_g]
-        if self._self_cols.size:
-            out[:, self._self_cols] = ((W[:, self._self_a] * self._mask_a).sum(axis=2)
-                                       + (W[:, self._self_b] * self._mask_b).sum(axis=2))
+        return self._rule.apply(Rl * dq[:, None, :])  # Rl[g, j] |dq_j|
+
+
+def _anchor_frames(robot: Robot, jid: np.ndarray) -> tuple[list[int], np.ndarray, np.ndarray,
+                                                            list]:
+    """The frames :meth:`LocalRadii.axis_distances` reads and each geometry's constant placement.
+
+    After forward kinematics only the planning joints' frames are read (slot 0 is the universe,
+    the identity; slot i + 1 the i-th planning joint in increasing id). A geometry hangs from its
+    *anchor*, the nearest planning joint in its chain (or the universe). The joints between the
+    anchor (exclusive) and the geometry's parent joint (inclusive) are not planning joints: they
+    are held at their fixed values, so the anchor -> geometry placement
+    oMi[anchor]^{-1} oMi[parent] placement_g is a constant, taken from the forward kinematics at
+    ``robot.q_fixed`` (its value does not depend on the planning joints' values there).
+
+    Args:
+        robot: The robot.
+        jid: Pinocchio joint ids of the planning joints (n,).
+
+    Returns:
+        (frames, pslot, jslot, placements): the planning joint ids in increasing order, the slot
+        of each geometry's anchor (G,), the slot of each planning joint (n,), and the anchor ->
+        geometry placements (G ``pin.SE3``).
+    """
+    model = robot.model
+    planning = set(jid.tolist())
+    frames = sorted(planning)
+    slot = {j: i + 1 for i, j in enumerate(frames)}
+    slot[0] = 0
+    data0 = model.createData()
+    pin.forwardKinematics(model, data0, robot.q_fixed)
+    geoms = robot.geom_model.geometryObjects
+    anchors = [max((j for j in model.supports[g.parentJoint] if j in planning), default=0)
+               for g in geoms]
+    placements = [data0.oMi[a].actInv(data0.oMi[g.parentJoint]) * g.placement
+                  for a, g in zip(anchors, geoms)]
+    pslot = np.array([slot[a] for a in anchors], dtype=int)
+    jslot = np.array([slot[j] for j in jid], dtype=int)
+    return frames, pslot, jslot, placements
+
+
+def _hull_matrix(hulls: list[tuple[np.ndarray, float]], placements: list, pslot: np.ndarray,
+                 slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hull points in their anchors' frames, and the block matrix mapping frames to world points.
+
+    Each geometry's hull points K_g (:func:`hull_points`, geometry frame) are moved into its
+    anchor's frame by the constant placement of :func:`_anchor_frames`, made homogeneous and
+    padded by repetition to a common count K (a repeated point changes no maximum): pts (G, 4, K).
+    The block matrix Zbd (4 slots, G K) holds them geometry-major, geometry g's block in the rows
+    of its anchor's slot, so that the stacked frames [H_0 ... H_F] (4, 4 slots) times Zbd are all
+    world points, H_slot(g) pts[g] for every g, in one matrix product.
+
+    Returns:
+        (pts, Zbd).
+    """
+    G = len(hulls)
+    K = max((len(h[0]) for h in hulls), default=1)
+    pts = np.ones((G, 4, K))
+    for gi, ((H, _), M) in enumerate(zip(hulls, placements)):
+        inanchor = H @ np.asarray(M.rotation).T + np.asarray(M.translation)
+        pts[gi, :3] = inanchor[np.arange(K) % len(inanchor)].T
+    Zbd = np.zeros((4 * slots, G * K))
+    for gi in range(G):
+        sl = int(pslot[gi])
+        Zbd[4 * sl:4 * sl + 4, gi * K:(gi + 1) * K] = pts[gi]
+    return pts, Zbd
+
+
+def _axis_bases(axes: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (b1, b2) of the plane orthogonal to each joint axis, (n, 3, 2).
+
+    In the joint's own frame (``axes`` (n, 3), unit or not). With R_j, o_j joint j's world
+    rotation and origin, dist(p, axis_j) = |(R_j B_j)^T (p - o_j)|: the columns of R_j B_j are an
+    orthonormal basis of the plane orthogonal to the world axis R_j u_j, and the length of a
+    vector's projection onto that plane is its distance to the line through o_j. The basis is the
+    last two right-singular vectors of the axis (1 x 3), orthonormal and orthogonal to it.
+    """
+    n = axes.shape[0]
+    basis = np.zeros((n, 3, 2))
+    for j in range(n):
+        _, _, vt = np.linalg.svd(axes[j][None, :])
+        basis[j] = vt[1:].T
+    return basis
+
+
+def _fp_allowance(robot: Robot, pts: np.ndarray, e: np.ndarray) -> float:
+    """The floating-point allowance [m] added to every A[g, j](c): 1e-9 (1 + reach).
+
+    Forward kinematics and the distance computation run in floating point, with errors of a few
+    ulps of the coordinates involved (~1e-15 m on a 1 m arm). reach bounds every world coordinate
+    norm involved: |p| and |o_j| are at most the sum of all joint placement lengths, prismatic
+    travels (:func:`_prismatic_travel`) and the largest hull extent (hull point norm in the
+    anchor frame plus its radius e_g); 1e-9 per m of reach leaves a margin of some 1e5 over the
+    rounding.
+
+    Args:
+        robot: The robot.
+        pts: Hull points in their anchors' frames (G, 4, K) (:func:`_hull_matrix`).
+        e: Hull radii (G,) [m].
+    """
+    model = robot.model
+    travel = _prismatic_travel(robot)
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
+                for j in range(1, model.njoints)) + sum(travel.values())
+    reach += float(max((np.linalg.norm(pts[g, :3], axis=0).max() + e[g] for g in range(len(e))),
+                       default=0.0))
+    return _LOCAL_FP_SLACK * (1.0 + reach)
+
+
+def _exclusive_joints(moves: np.ndarray, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """Item 2's self-pair masks (n,) bool: the joints moving geometry a but not b, and b but not a
+    (``moves[g, j]``: joint j moves geometry g, i.e. R[g, j] > 0)."""
+    return moves[a] & ~moves[b], moves[b] & ~moves[a]
+
+
+@dataclass(frozen=True)
+class _LinkPairRule:
+    """Item 2's ``link`` rule for per-geometry displacements W[g, j] = rho[g, j] |dq_j|.
+
+    An obstacle pair takes its geometry's sum_j W[g, j]; a self pair sums W over the joints moving
+    exactly one of its two geometries (:func:`_exclusive_joints`). Gathers and masked sums, not
+    one (G n, P) matrix product: BLAS threads on a product that size cost milliseconds on a busy
+    machine.
+    """
+
+    n_pairs: int
+    obs_cols: np.ndarray
+    obs_g: np.ndarray
+    self_cols: np.ndarray
+    self_a: np.ndarray
+    self_b: np.ndarray
+    mask_a: np.ndarray
+    mask_b: np.ndarray
+
+    @classmethod
+    def build(cls, moves: np.ndarray, pairs: tuple[Pair, ...]) -> "_LinkPairRule":
+        """The rule for ``pairs`` (:func:`cspace_ompl.distance.build_pairs` order), with
+        ``moves`` (G, n): joint j moves geometry g."""
+        n = moves.shape[1]
+        slf = [pr for pr in pairs if pr.self_pair]
+        masks = [_exclusive_joints(moves, pr.a, pr.b) for pr in slf]
+        return cls(
+            n_pairs=len(pairs),
+            obs_cols=np.array([k for k, pr in enumerate(pairs) if not pr.self_pair], dtype=int),
+            obs_g=np.array([pr.a for pr in pairs if not pr.self_pair], dtype=int),
+            self_cols=np.array([k for k, pr in enumerate(pairs) if pr.self_pair], dtype=int),
+            self_a=np.array([pr.a for pr in slf], dtype=int),
+            self_b=np.array([pr.b for pr in slf], dtype=int),
+            mask_a=np.array([m[0] for m in masks], dtype=np.float64).reshape(len(slf), n),
+            mask_b=np.array([m[1] for m in masks], dtype=np.float64).reshape(len(slf), n))
+
+    def apply(self, W: np.ndarray) -> np.ndarray:
+        """Pair bounds [m], (m, P), from W (m, G, n)."""
+        out = np.empty((W.shape[0], self.n_pairs))
+        if self.obs_cols.size:
+            out[:, self.obs_cols] = W.sum(axis=2)[:, self.obs_g]
+        if self.self_cols.size:
+            out[:, self.self_cols] = ((W[:, self.self_a] * self.mask_a).sum(axis=2)
+                                      + (W[:, self.self_b] * self.mask_b).sum(axis=2))
         return out
+
+
+def _pair_coefficients(R: np.ndarray, Rj: np.ndarray, pairs: tuple[Pair, ...],
+                       kind: str) -> np.ndarray:
+    """Item 2: coefficient rows (P, n) [m/rad], the pair bound being B_p(dq) = coeff[p] @ |dq|.
+
+    ``link``. Robot-obstacle pair (g, o): every point of g moves by at most
+    rho_g = sum_j R[g, j] |dq_j| (item 1) and the obstacle does not move, so coeff[p] = R[g].
+    Self pair (g, h): the relative pose of g and h, hence d_p, depends only on the joints that
+    move exactly one of them (the symmetric difference of their ancestor sets A_g, A_h,
+    :func:`_exclusive_joints`). So set the shared joints back to their values at the centre c:
+    d_p is unchanged, and along the straight motion to that configuration g's points move by at
+    most sum_{j in A_g \\ A_h} R[g, j] |dq_j| and h's by sum_{j in A_h \\ A_g} R[h, j] |dq_j|; the
+    pair bound is their sum.
+
+    ``joint`` and ``global``: every pair gets Rj = max_g R[g, j] on every joint, at least either
+    ``link`` row (a self pair counts each joint of the symmetric difference once, with a radius
+    <= Rj). ``global`` uses these rows only for :meth:`DisplacementBound.joint_weights`; its
+    bound is L |dq|_2 (:meth:`DisplacementBound.pair_bounds`).
+    """
+    coeff = np.zeros((len(pairs), R.shape[1]))
+    moves = R > 0  # moves[g, j]: joint j moves geometry g
+    for k, p in enumerate(pairs):
+        if kind == "link":
+            if p.self_pair:
+                only_a, only_b = _exclusive_joints(moves, p.a, p.b)
+                coeff[k] = np.where(only_a, R[p.a], 0.0) + np.where(only_b, R[p.b], 0.0)
+            else:
+                coeff[k] = R[p.a]
+        else:
+            coeff[k] = Rj
+    return coeff
 
 
 @dataclass(frozen=True)
@@ -495,7 +647,7 @@ class DisplacementBound:
             robot: The robot.
             pairs: The pairs (:func:`cspace_ompl.distance.build_pairs` order).
             kind: ``"global"``, ``"joint"`` or ``"link"``.
-            local: For ``link``, also prepare the local radii (module docstring, item 4) that
+            local: For ``link``, also prepare the local radii (item 4, :class:`LocalRadii`) that
                 :meth:`local_pair_bounds` and the certified segment check use; ignored otherwise.
                 None: :data:`LOCAL_RADII_DEFAULT` (by default :func:`local_radii_pay`).
         """
@@ -504,27 +656,23 @@ class DisplacementBound:
         R = joint_radii(robot)
         Rj = R.max(axis=0) if R.size else np.zeros(robot.n)
         L = float(np.linalg.norm(Rj))
-        coeff = np.zeros((len(pairs), robot.n))
-        moves = R > 0  # moves[g, j]: joint j moves geometry g
-        for k, p in enumerate(pairs):
-            if kind == "link":
-                if p.self_pair:
-                    only_a = moves[p.a] & ~moves[p.b]
-                    only_b = moves[p.b] & ~moves[p.a]
-                    coeff[k] = np.where(only_a, R[p.a], 0.0) + np.where(only_b, R[p.b], 0.0)
-                else:
-                    coeff[k] = R[p.a]
-            else:
-                coeff[k] = Rj
+        coeff = _pair_coefficients(R, Rj, pairs, kind)
         if local is None:
             local = local_radii_pay(robot) if LOCAL_RADII_DEFAULT is None else LOCAL_RADII_DEFAULT
         loc = LocalRadii(robot, R, pairs) if kind == "link" and local else None
         return cls(kind, R, Rj, L, coeff, loc)
 
     def pair_bounds(self, dq: np.ndarray) -> np.ndarray:
-        """Displacement bound [m] of every pair, (m, P), for absolute joint offsets dq (m, n).
+        """Item 2: the displacement bound B_p [m] of every pair, (m, P), for joint offsets |dq| (m, n).
 
-        For a cell pass its half-widths; for a segment pass |q_b - q_a|.
+        For a cell pass its half-widths; for a segment pass |q_b - q_a|. ``link`` and ``joint``:
+        coeff @ |dq| (:func:`_pair_coefficients`). ``global``: L |dq|_2 with L = |(Rj)_j|_2,
+        which is >= sum_j Rj |dq_j| by Cauchy-Schwarz: the classical rule d > L r with r the
+        Euclidean radius (half-diagonal) of a cell. Consequently link <= joint <= global, pair by
+        pair, and link certifies at least as much as joint, which certifies at least as much as
+        global. Every kind is at least the ``joint`` bound sum_j Rj |dq_j|, which is linear in
+        |dq| and bounds every pair's displacement (:func:`certify_segment_pairs` needs such a
+        linear minorant).
         """
         dq = np.abs(np.asarray(dq, dtype=np.float64)).reshape(-1, self.coeff.shape[1])
         if self.kind == "global":
@@ -542,7 +690,7 @@ class DisplacementBound:
         how far each pair's bodies move along any straight motion from c inside the box and the
         joint limits (a cell and its centre, say).
 
-        ``link``: the local radii of the module docstring, item 4 (never above
+        ``link``: the local radii of item 4 (:class:`LocalRadii`; never above
         :meth:`pair_bounds`); ``global`` and ``joint``: :meth:`pair_bounds` (configuration-free).
 
         Args:
@@ -559,7 +707,8 @@ class DisplacementBound:
         return self.local.pair_bounds(A, dq)
 
     def joint_weights(self) -> np.ndarray:
-        """Per-joint weights w_j [m/rad] with sum_j w_j |dq_j| >= every pair's bound (link/joint).
+        """Per-joint weights w_j = max_p coeff[p, j] [m/rad]: sum_j w_j |dq_j| >= every pair's
+        bound coeff[p] @ |dq| (``link`` and ``joint``; every coefficient is >= 0).
 
         Used for the weighted-L1 metric of sample coverings and for choosing split dimensions.
         """
@@ -567,10 +716,33 @@ class DisplacementBound:
 
 
 def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.ndarray) -> np.ndarray:
-    """Certified labels (m,) uint8 from centre distances D (m, P) and pair bounds B (m, P).
+    """Item 3 (FREE, OCCUPIED): certified labels (m,) uint8 from centre distances D (m, P) and
+    pair bounds B (m, P) over the cells' half-widths.
 
-    FREE (1) when every pair has D - tol > B; OCCUPIED (2) when some convex pair has a penetration
-    depth -D - tol > B; UNKNOWN (0) otherwise. Proofs: module docstring, item 3.
+    FREE (1) when every pair has D - tol > B; OCCUPIED (2) when some pair with a true penetration
+    depth (``depth_exact``) has -D - tol > B; UNKNOWN (0) otherwise.
+
+    FREE. Distances are 1-Lipschitz in point displacement: if every point of g moves by at most
+    rho_g and of h by at most rho_h, d(g', h') >= d(g, h) - rho_g - rho_h. Along the straight
+    motion from the centre c to any configuration of the cell, B_p(delta) bounds rho_g + rho_h
+    (items 1-2), so if for every pair
+
+        d_p(c) - tol > B_p(delta)
+
+    (tol: the backend's absolute error), every configuration of the closed cell is
+    collision-free.
+
+    OCCUPIED. Let two convex bodies A, B have penetration depth PD at c and let every point of A
+    move by at most rho_A and of B by at most rho_B (rigid motions keep them convex). If the moved
+    bodies A', B' were disjoint, a hyperplane (n, beta) would separate them:
+    h_{A'}(n) <= beta <= min_{y in B'} n.y; since each point moved by at most rho,
+    h_A(n) <= beta + rho_A and min_{y in B} n.y >= beta - rho_B, so translating A by
+    rho_A + rho_B along -n separates A and B: PD <= rho_A + rho_B. Contrapositive:
+
+        PD - tol > B_p(delta)
+
+    for one pair of convex solids means every configuration of the cell collides. Pairs without a
+    true depth (triangle meshes) never certify OCCUPIED (UNKNOWN instead).
     """
     labels = np.zeros(D.shape[0], dtype=np.uint8)
     if D.shape[1] == 0:
@@ -584,19 +756,66 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
 
 
 def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
-    """Certified clearance lower bound [m] over a cell: min over pairs of D - tol - B, (m,)."""
+    """Certified clearance lower bound [m] over a cell: min over pairs of D - tol - B, (m,)
+    (the FREE argument of :func:`classify_cells`: every configuration of the cell keeps at least
+    that distance to everything)."""
     if D.shape[1] == 0:
         return np.full(D.shape[0], np.inf)
     return np.min(D - tol - B, axis=1)
 
 
+def segment_ends_clear(Da: np.ndarray, Db: np.ndarray, tol: float) -> np.ndarray:
+    """(m,) True where every pair has Da > tol and Db > tol: both ends of a segment resolved as
+    free by the backend, the first condition of :func:`certify_segment_pairs`."""
+    return np.all((Da > tol) & (Db > tol), axis=-1)
+
+
 def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
-    """(m,) True where the whole segment is proven free: every pair has Da + Db - 2 tol > B
-    with Da, Db > tol (module docstring, item 3, SEGMENT)."""
+    """Item 3 (SEGMENT): (m,) True where every pair has Da > tol, Db > tol and
+
+        Da + Db - 2 tol > B,
+
+    which proves every configuration of the segment (or piece) collision-free.
+
+    Claim. Let c0, c1 be two configurations with computed pair distances Da, Db (each within tol
+    of the true distance d_p), X a set of configurations and a, e >= 0 joint offsets such that
+    every x in X has, for some s in [0, 1], |x - c0| <= s a + e and |x - c1| <= (1 - s) a + e
+    (componentwise). Let l_p be a displacement bound for pair p that is linear in the joint
+    offsets and holds along the straight motions from c0 and from c1 to every x, and let
+    B_p >= l_p(a + 2 e). If the test passes for every pair, every x in X is collision-free. In
+    particular (e = 0, a = |c1 - c0|, x = c0 + s (c1 - c0)): d_a + d_b - 2 tol > B_p(|q_b - q_a|)
+    proves the whole straight segment free.
+
+    Proof. For x in X with its s, the pair's distance is 1-Lipschitz in the displacement of both
+    bodies and l_p is nondecreasing in every offset (its coefficients are >= 0), so
+
+        d_p(x) >= Da - tol - l_p(s a + e) = Da - tol - s l_p(a) - l_p(e),
+        d_p(x) >= Db - tol - l_p((1 - s) a + e) = Db - tol - (1 - s) l_p(a) - l_p(e).
+
+    The larger of the two is at least their mean,
+    (Da + Db - 2 tol - l_p(a + 2 e)) / 2 >= (Da + Db - 2 tol - B_p) / 2 > 0. The ends' own
+    condition Da, Db > tol is not needed by this argument; it is part of the rule so that no
+    certificate rests on an end the backend cannot resolve.
+
+    The linear minorant. :meth:`DisplacementBound.pair_bounds` is linear for ``link`` and
+    ``joint`` and at least the linear ``joint`` bound for ``global``, valid wherever the joint
+    radii are (item 1); :meth:`LocalRadii.pair_bounds_with` is linear for fixed radii Rl, valid
+    on the region where Rl holds (item 4).
+
+    Floating point: the test itself is evaluated with one addition, one subtraction and the
+    rounding of B (a few ulps of quantities of the order of the distances, ~1e-15 m at robot
+    scale); the backends' tolerances are stated with margins far above that (1e-9 m for the
+    planar backend's ~1e-15 m rounding; 1e-6 m for coal and fcl, measured below 1e-8 m).
+
+    Args:
+        Da: Pair distances at c0 (..., P) [m].
+        Db: Pair distances at c1 (..., P) [m].
+        B: Pair bounds (..., P) or (P,) [m].
+        tol: The backend's absolute distance error [m].
+    """
     if Da.shape[-1] == 0:
         return np.ones(Da.shape[:-1], dtype=bool)
-    ok = (Da > tol) & (Db > tol) & (Da + Db - 2 * tol > B)
-    return np.all(ok, axis=-1)
+    return segment_ends_clear(Da, Db, tol) & np.all(Da + Db - 2 * tol > B, axis=-1)
 
 
 def sampled_max_displacement(robot: Robot, centre: np.ndarray, half: np.ndarray, samples: int,
@@ -648,6 +867,6 @@ def _world_points(robot: Robot, q: np.ndarray, local: list[np.ndarray]) -> list[
 __all__ = ["BOUND_KINDS", "DisplacementBound", "FREE", "LOCAL_RADII_DEFAULT", "LocalRadii",
            "OCCUPIED", "UNKNOWN", "bounding_radius", "hull_points", "local_radii_pay",
            "certified_margin", "certify_segment_pairs", "classify_cells", "joint_radii",
-           "sampled_max_displacement"]
+           "sampled_max_displacement", "segment_ends_clear"]
 
 _ = pin  # Pinocchio is imported for its side effect of registering coal's shape types.

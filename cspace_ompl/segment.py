@@ -18,16 +18,17 @@ import logging
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
-from .bounds import DisplacementBound
+from .bounds import DisplacementBound, certify_segment_pairs, segment_ends_clear
 from .distance import ExactDistance
 
 log = logging.getLogger(__name__)
 
-#: Relative floating-point slack per coordinate (a few ulps) added to every sub-segment's joint
-#: offsets before bounding its displacement; see :func:`certify_segment`, step 4 of the proof.
+#: Relative floating-point slack per coordinate (a few ulps): e_j = _FP_SLACK (|qa_j| + |qb_j| +
+#: |dq_j|), added twice to every piece's joint offsets (:func:`rounding_slack`, step 4).
 _FP_SLACK = 8 * np.finfo(np.float64).eps
 
 #: How :func:`certify_segment` uses the local radii of a ``link`` bound that carries them
@@ -41,13 +42,32 @@ LOCAL_SEGMENT_MODE = "piece"
 #: States tested per batched call by :func:`discrete_segment_check`.
 _DISCRETE_CHUNK = 32
 
-REASON_CERTIFIED = "certified"
-REASON_START = "start in collision"
-REASON_END = "end in collision"
-REASON_MIDPOINT = "collision at a bisection point"
-REASON_MIN_LENGTH = "uncertifiable below min_length"
-REASON_NONFINITE = "non-finite configuration"
-REASON_LIMITS = "outside the joint limits"
+
+
+class SegmentReason(StrEnum):
+    """Why :func:`certify_segment` answered as it did (:attr:`SegmentResult.reason`).
+
+    A ``str`` enum: each member equals, prints and formats as its value, so comparisons with
+    the strings and messages that show them are unchanged.
+    """
+
+    CERTIFIED = "certified"
+    START = "start in collision"
+    END = "end in collision"
+    MIDPOINT = "collision at a bisection point"
+    MIN_LENGTH = "uncertifiable below min_length"
+    NONFINITE = "non-finite configuration"
+    LIMITS = "outside the joint limits"
+
+
+#: The reasons under their former module-level names (callers that import them keep working).
+REASON_CERTIFIED = SegmentReason.CERTIFIED
+REASON_START = SegmentReason.START
+REASON_END = SegmentReason.END
+REASON_MIDPOINT = SegmentReason.MIDPOINT
+REASON_MIN_LENGTH = SegmentReason.MIN_LENGTH
+REASON_NONFINITE = SegmentReason.NONFINITE
+REASON_LIMITS = SegmentReason.LIMITS
 
 #: Slack [rad or m] on the joint limits of the segment's ends, as in ``Robot.check_configuration``.
 _LIMIT_SLACK = 1e-12
@@ -62,17 +82,18 @@ class SegmentResult:
         collision_at: A configuration (n,) of the segment found in collision (distance <= 0), or
             None.
         queries: Exact distance queries spent (configurations evaluated; cache hits excluded).
-        reason: ``"certified"``, ``"start in collision"``, ``"end in collision"``,
-            ``"collision at a bisection point"``, ``"uncertifiable below min_length"``,
-            ``"non-finite configuration"`` (an end with a NaN or infinite coordinate) or
-            ``"outside the joint limits"`` (an end beyond a bounded joint's limits).
+        reason: A :class:`SegmentReason` (a ``str``): ``"certified"``, ``"start in collision"``,
+            ``"end in collision"``, ``"collision at a bisection point"``,
+            ``"uncertifiable below min_length"``, ``"non-finite configuration"`` (an end with a
+            NaN or infinite coordinate) or ``"outside the joint limits"`` (an end beyond a
+            bounded joint's limits).
         t: Segment parameter in [0, 1] of ``collision_at`` (or of the uncertifiable piece), or None.
     """
 
     certified: bool
     collision_at: np.ndarray | None
     queries: int
-    reason: str
+    reason: SegmentReason
     t: float | None = None
 
 
@@ -138,20 +159,21 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
                     cache: DistanceCache | None = None) -> SegmentResult:
     """Prove the straight segment qa -> qb collision-free, or find a collision on it.
 
-    Algorithm. Query the pair distances D_a, D_b at both ends. A piece [t0, t1] of the segment is
-    *certified* when every pair p satisfies D_p(t0) > tol, D_p(t1) > tol and
-    D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta|) (+ a floating-point slack, step 4), with Delta the
-    joint offsets of the piece and B_p the pair's displacement bound
-    (:func:`cspace_ompl.bounds.certify_segment_pairs`). With a ``link`` bound that carries local
-    radii (``bound.local``; by default for mesh robots, see
+    Algorithm. Query the pair distances at both ends (through ``cache``). A piece [t0, t1] of the
+    segment is *certified* when every pair p has D_p(t0) > tol, D_p(t1) > tol and
+
+        D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta| + 2 e)
+
+    (:func:`_certify_level`), with Delta = (t1 - t0) dq the piece's joint offsets, e the
+    floating-point slack (:func:`rounding_slack`) and B_p the pair's displacement bound. With a
+    ``link`` bound that carries local radii (``bound.local``; by default for mesh robots, see
     :data:`cspace_ompl.bounds.LOCAL_RADII_DEFAULT`) a piece whose ends are clear but that fails
-    with the configuration-free B_p is tested again with its local bound B_p^loc (step 2b,
-    :data:`LOCAL_SEGMENT_MODE`), which needs a forward kinematics at each piece end (computed
-    only for such pieces, once per configuration; the segment's ends go through ``cache``).
-    Pieces that are not certified are halved:
-    one new distance query at the midpoint, the two ends reused. All midpoints of one bisection
-    level are evaluated in a single batched call; the pending pieces are an explicit work list,
-    not recursion. The check stops with
+    with the configuration-free B_p is tested again with a local bound (:data:`LOCAL_SEGMENT_MODE`),
+    which needs a forward kinematics at the piece's ends (computed only for such pieces, once per
+    configuration; the segment's ends go through ``cache``). Pieces that are not certified are
+    halved: one new distance query at the midpoint, the two ends reused. All midpoints of one
+    bisection level are evaluated in a single batched call; the pending pieces are an explicit
+    work list (:class:`_Pieces`), not recursion. The check stops with
 
     * not certified, ``collision_at`` = the midpoint, when a midpoint has distance <= 0 (the
       earliest one along the segment within that level);
@@ -162,58 +184,25 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     * certified, when every piece is certified.
 
     Soundness (certified => every configuration of the segment is collision-free, however thin the
-    obstacles are).
+    obstacles are). Each step is proved in the docstring of the function that applies it:
 
-    0. Only segments between configurations within the joint limits (+1e-12, the slack of
-       ``Robot.check_configuration``) on bounded joints are considered: the joint radii of
-       prismatic joints' travel hold there (bounds.py, item 1; beyond the limits a prismatic joint
-       below a revolute one moves the body farther from that axis than the radius allows), and
-       every such segment is finite. Ends with a NaN or infinite coordinate are refused too.
-
-    1. Bisection partitions [0, 1] into pieces [t_k, t_{k+1}] whose ends are exactly the evaluated
-       parameters; certified = every piece of the final partition is certified. So it suffices to
-       show that a certified piece is free.
-    2. Take a certified piece and any t in it, s = (t - t0) / (t1 - t0). Every point of robot body g
-       moves by at most sum_j R[g, j] |dq_j| along a straight C-space motion dq (bounds.py, item
-       1), so a pair's distance, being 1-Lipschitz in the displacement of both bodies, satisfies
-       d_p(q(t)) >= D_p(t0) - tol - s B_p(|Delta|) and d_p(q(t)) >= D_p(t1) - tol - (1 - s) B_p(|Delta|)
-       (B_p is linear in |Delta| for the ``link`` and ``joint`` kinds and positively homogeneous
-       for ``global``). The larger of the two right-hand sides is at least their mean
-       (D_p(t0) + D_p(t1) - 2 tol - B_p(|Delta|)) / 2 > 0 by the certification test.
-    2b. Local radii (bounds.py, item 4, "Two centres"). Step 2 only uses, for every body point
-       and joint j, a bound on dist(p, axis_j) along the straight motions it integrates over: from
-       either piece end to q(t), and (self pairs, bounds.py item 2) to the configurations with the
-       shared joints reset to that end. Every coordinate of each of these configurations is a
-       coordinate of c0 = q~(t0), c1 = q~(t1) or q(t), so they and the motions between them lie
-       in Q, the box spanned by c0, c1 and the exact piece: convex, within the joint limits
-       (step 0), containing c0 and c1, and inside Box(c0, dq) and Box(c1, dq) for
-       dq = |Delta| + 2e (step 4; at t = 1, c1 = qb is qa + dq up to e and whole turns, which
-       forward kinematics does not see). So the local radii from A = min(A(c0), A(c1)) and dq
-       bound dist(p, axis_j) on Q, and the ``link`` pair rule with them, B_p^loc, replaces B_p
-       in step 2 (it is linear in the offsets for fixed radii, as step 2 needs). Mode
-       ``"piece"`` does this for every piece; mode ``"whole"`` uses c = qa, qb with
-       dq = |qb - qa| + 2e for every piece (Q for the whole segment contains every piece's Q)
-       and scales that bound to the piece's offsets. A piece is certified when the test passes
-       with B_p or with B_p^loc: either is a valid bound.
-    3. The argument uses only the distance function, never the obstacle's shape or size: a
-       2 mm plate, a wire or a point obstacle has a distance like any other body, and if the piece
-       crossed it, d_p would reach 0 somewhere on the piece, contradicting step 2. Nothing about
-       the spacing of the evaluated configurations enters the proof, which is where a discrete
-       check (test every r rad) misses an obstacle thinner than the motion between two tests.
-    4. Floating point: the evaluated configurations are q~(t) = fl(qa + t dq) (and qb itself at
-       t = 1, the same configuration as qa + dq up to rounding and whole turns of continuous
-       joints), within e_j = 8 eps (|qa_j| + |qb_j| + |dq_j|) of the exact q(t) (t is a dyadic
-       rational, so t dq is exact up to one rounding). The |qb_j| term covers dq itself:
-       computing qb - qa and wrapping it (a reduction modulo fl(2 pi), 2.4e-16 rad short of 2 pi
-       per turn) errs by under 2 eps (|qa_j| + |qb_j| + pi), so qb is within e_j of qa + dq
-       (mod 2 pi); without it a far-off qb (1e15 rad on a continuous joint: 0.04 rad of
-       wrapping error) let D_p(qb) stand in for a configuration it is not.
-       Bounding a piece's displacement with |Delta| + 2e instead of |Delta| covers
-       the exact segment between the exact endpoints: d_p(q(t)) >= D_p(q~(t0)) - tol -
-       B_p(|q(t) - q~(t0)|) and |q(t) - q~(t0)| <= s |Delta| + 2e. The pair bound B_p is increasing
-       in every coordinate, so the inequality of step 2 only gets stricter.
-    5. Termination: every piece shorter than ``min_length`` stops the check, so at most
-       2 max_j |dq_j| / min_length + 1 midpoints are ever queried.
+    0. The ends are finite and within the joint limits, where the joint radii hold
+       (:func:`check_ends`).
+    1. The certified pieces partition [0, 1], with evaluated ends (:class:`_Pieces`), so it
+       suffices that a certified piece is free.
+    2. A certified piece is free (:func:`_certify_level`, by the rule
+       :func:`cspace_ompl.bounds.certify_segment_pairs`).
+    2b. The local bound is a valid bound for the piece, in either mode (:func:`_local_retry`,
+       :class:`_PieceRadii`, :class:`_WholeSegmentRadii`).
+    3. Nothing else enters: the argument uses only the distance function, never the obstacle's
+       shape or size. A 2 mm plate, a wire or a point obstacle has a distance like any other
+       body, and if the piece crossed it, d_p would reach 0 on the piece, contradicting step 2.
+       Nor does the spacing of the evaluated configurations enter the proof, which is where a
+       discrete check (test every r rad) misses an obstacle thinner than the motion between two
+       tests.
+    4. The evaluated configurations are within e of the exact segment's (:func:`rounding_slack`).
+    5. The check terminates after at most 2 max_j |dq_j| / min_length - 1 midpoints
+       (:meth:`_Pieces.too_short`).
 
     Args:
         distance: The exact distance object (robot + scene + backend); its ``tolerance`` [m] is
@@ -230,109 +219,311 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     robot = distance.robot
     tol = float(distance.tolerance)
     qa = np.asarray(qa, dtype=np.float64).reshape(-1)
-    q_end = np.asarray(qb, dtype=np.float64).reshape(-1)
     # q_end is the same configuration as qa + dq (equal mod 2 pi on continuous joints, equal up
     # to rounding elsewhere); querying it as given lets consecutive segments share cache entries.
-    if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(q_end))):
-        return SegmentResult(False, None, 0, REASON_NONFINITE, None)  # and no endless bisection
-    # Step 0: the joint radii hold inside the limits (prismatic travel, bounds.py item 1), and a
-    # bounded segment keeps the bisection finite (step 5).
-    bounded = ~robot.wraps
-    lo, hi = robot.lower - _LIMIT_SLACK, robot.upper + _LIMIT_SLACK
-    for q in (qa, q_end):
-        if np.any(bounded & ((q < lo) | (q > hi))):
-            return SegmentResult(False, None, 0, REASON_LIMITS, None)
+    q_end = np.asarray(qb, dtype=np.float64).reshape(-1)
+    refused = check_ends(robot, qa, q_end)
+    if refused is not None:
+        return SegmentResult(False, None, 0, refused, None)
     dq = robot.difference(qa, q_end)
-    slack = 2 * _FP_SLACK * (np.abs(qa) + np.abs(q_end) + np.abs(dq))  # step 4
+    slack = rounding_slack(qa, q_end, dq)
     abs_dq = np.abs(dq)
     span = float(abs_dq.max()) if abs_dq.size else 0.0
 
     D_ends, queries = _endpoint_distances(distance, np.stack([qa, q_end]), cache)
     if D_ends.shape[1] and D_ends[0].min() <= 0.0:
-        return SegmentResult(False, qa.copy(), queries, REASON_START, 0.0)
+        return SegmentResult(False, qa.copy(), queries, SegmentReason.START, 0.0)
     if D_ends.shape[1] and D_ends[1].min() <= 0.0:
-        return SegmentResult(False, q_end.copy(), queries, REASON_END, 1.0)
+        return SegmentResult(False, q_end.copy(), queries, SegmentReason.END, 1.0)
 
-    local = bound.local if D_ends.shape[1] and LOCAL_SEGMENT_MODE != "off" else None
-    per_piece = LOCAL_SEGMENT_MODE == "piece"
-    B_whole = None  # "whole": the local bounds of the whole segment for |dq| and for the slack
-    # "piece": evaluated configurations (Qs; 0 and 1 are the ends) and their axis distances
-    # (bounds.py, item 4), computed only when a piece ending there needs its local bound.
-    Qs: list[np.ndarray] = [qa, q_end]
-    A_row: dict[int, int] = {}  # configuration index -> row of A_store
-    A_store = np.empty((0, 0, 0))
-
-    # Work list of pieces: parallel arrays of their start parameter, end distances and the
-    # indices of their end configurations in Qs; all pieces of a level have the same width.
-    t0 = np.array([0.0])
-    width = 1.0
-    D0 = D_ends[0:1]
-    D1 = D_ends[1:2]
-    i0 = np.array([0])
-    i1 = np.array([1])
-    while t0.size:
-        h = abs_dq * width + slack
-        B = bound.pair_bounds(h)  # (1, P): every piece of a level is equal
-        if D0.shape[1]:
-            ends_clear = np.all((D0 > tol) & (D1 > tol), axis=1)
-            S = D0 + D1 - 2 * tol
-            ok = ends_clear & np.all(S > B, axis=1)
-            retry = np.flatnonzero(ends_clear & ~ok) if local is not None else ()
-            if len(retry) and not per_piece:  # step 2b: radii of the whole segment
-                if B_whole is None:
-                    A_ends = _end_axis_distances(local, qa, q_end, cache)
-                    Rw = local.radii(np.minimum(A_ends[0], A_ends[1])[None], abs_dq + slack)
-                    # Linear in the offsets for fixed radii: B(h) = width B(|dq|) + B(slack).
-                    B_whole = local.pair_bounds_with(np.concatenate([Rw, Rw]),
-                                                     np.stack([abs_dq, slack]))
-                ok[retry] = np.all(S[retry] > width * B_whole[0] + B_whole[1], axis=1)
-            elif len(retry):  # step 2b: radii of each piece from its own two ends
-                e0, e1 = i0[retry].tolist(), i1[retry].tolist()
-                need = sorted(set(e0 + e1).difference(A_row))
-                if need:
-                    ends = [k for k in need if k < 2]
-                    mids = [Qs[k] for k in need if k >= 2]
-                    parts = [_end_axis_distances(local, qa, q_end, cache)[ends]] if ends else []
-                    if mids:
-                        parts.append(local.axis_distances(np.stack(mids)))
-                    A_row.update((k, A_store.shape[0] + r) for r, k in enumerate(need))
-                    A_store = np.concatenate(parts if not A_store.size else [A_store] + parts)
-                A = np.minimum(A_store[[A_row[k] for k in e0]], A_store[[A_row[k] for k in e1]])
-                ok[retry] = np.all(S[retry] > local.pair_bounds(A, h), axis=1)
-        else:
-            ok = np.ones(t0.size, dtype=bool)
-        bad = ~ok
-        if not bad.any():
-            return SegmentResult(True, None, queries, REASON_CERTIFIED, None)
-        if span * width < min_length:
-            t_bad = float(t0[bad][0] + width / 2)
+    retry = _local_retry(bound, qa, q_end, abs_dq, slack, cache) if D_ends.shape[1] else None
+    pieces = _Pieces.whole(D_ends)
+    while True:
+        ok = _certify_level(pieces, abs_dq * pieces.width + slack, bound, tol, retry)
+        if ok.all():
+            return SegmentResult(True, None, queries, SegmentReason.CERTIFIED, None)
+        pieces = pieces.keep(~ok)
+        if pieces.too_short(span, min_length):
+            t_bad = float(pieces.t0[0] + pieces.width / 2)
             log.debug("segment uncertifiable below min_length near t=%.6g", t_bad)
-            return SegmentResult(False, None, queries, REASON_MIN_LENGTH, t_bad)
-        t0, D0, D1, i0, i1 = t0[bad], D0[bad], D1[bad], i0[bad], i1[bad]
-        half = width / 2
-        tm = t0 + half
-        Qm = qa[None, :] + tm[:, None] * dq[None, :]
+            return SegmentResult(False, None, queries, SegmentReason.MIN_LENGTH, t_bad)
+        tm = pieces.t0 + pieces.width / 2
+        Qm = segment_points(qa, dq, tm)
         Dm = distance.pair_distances_batch(Qm)
         queries += tm.size
         if Dm.shape[1]:
             hit = np.flatnonzero(Dm.min(axis=1) <= 0.0)
             if hit.size:
-                k = int(hit[0])  # t0 is kept sorted, so this is the earliest along the segment
-                return SegmentResult(False, Qm[k].copy(), queries, REASON_MIDPOINT, float(tm[k]))
-        im = np.arange(len(Qs), len(Qs) + tm.size)
-        if per_piece and local is not None:
-            Qs.extend(Qm)
-        # Children in segment order: [t0, tm] then [tm, t0 + width] for each piece.
-        t0 = _interleave(t0, tm)
-        D0, D1 = _interleave(D0, Dm), _interleave(Dm, D1)
-        i0, i1 = _interleave(i0, im), _interleave(im, i1)
-        width = half
-    return SegmentResult(True, None, queries, REASON_CERTIFIED, None)  # pragma: no cover
+                k = int(hit[0])  # the pieces are in segment order: the earliest along the segment
+                return SegmentResult(False, Qm[k].copy(), queries, SegmentReason.MIDPOINT,
+                                     float(tm[k]))
+        if retry is not None:
+            retry.add(Qm)
+        pieces = pieces.halve(Dm)
+
+
+def check_ends(robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
+    """Step 0 of :func:`certify_segment`: why the segment qa -> q_end is refused, or None.
+
+    Refused: an end with a NaN or infinite coordinate (``NONFINITE``: its distances mean
+    nothing, and the bisection of an infinite segment would never reach min_length), and an end
+    beyond a bounded joint's limits by more than 1e-12 (``LIMITS``; the slack of
+    ``Robot.check_configuration``). Continuous joints have no limits.
+
+    Why. The joint radii (bounds.py, item 1) hold only while every prismatic joint stays within
+    its travel, the limits widened by 1e-6 (upper - lower) + 1e-12
+    (:func:`cspace_ompl.bounds._prismatic_travel`): beyond them a prismatic joint below a
+    revolute one moves the body farther from that axis than the radius allows. On a bounded joint
+    q_j(t) = qa_j + t (qb_j - qa_j) lies between qa_j and qb_j, so with both ends within the
+    limits + 1e-12 every configuration of the segment is, and the evaluated ones (step 4) are
+    within e_j = 8 eps (|qa_j| + |qb_j| + |dq_j|), about 32 eps max(|lower_j|, |upper_j|), of it:
+    inside the travel's margin of 1e-6 (upper_j - lower_j) unless a joint's range is below 1e-8
+    of its limits' size. So the region every certificate integrates over is one where the radii
+    hold, and every admitted segment is finite (step 5).
+    """
+    if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(q_end))):
+        return SegmentReason.NONFINITE
+    bounded = ~robot.wraps
+    lo, hi = robot.lower - _LIMIT_SLACK, robot.upper + _LIMIT_SLACK
+    for q in (qa, q_end):
+        if np.any(bounded & ((q < lo) | (q > hi))):
+            return SegmentReason.LIMITS
+    return None
+
+
+def rounding_slack(qa: np.ndarray, q_end: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Step 4 of :func:`certify_segment`: 2 e [rad or m] (n,), added to every piece's offsets.
+
+    e_j = 8 eps (|qa_j| + |qb_j| + |dq_j|), with dq = ``robot.difference(qa, qb)`` and the exact
+    segment q(t) = qa + t dq in real arithmetic.
+
+    The evaluated configurations are q~(t) = fl(qa + t dq) (:func:`segment_points`; and qb
+    itself at t = 1, the same configuration as qa + dq up to rounding and whole turns of
+    continuous joints), within e_j of the exact q(t): t is a dyadic rational, so t dq is exact up
+    to one rounding, and the sum adds one more. The |qb_j| term covers dq itself: computing
+    qb - qa and wrapping it (a reduction modulo fl(2 pi), 2.4e-16 rad short of 2 pi per turn)
+    errs by under 2 eps (|qa_j| + |qb_j| + pi), so qb is within e_j of qa + dq (mod 2 pi);
+    without it a far-off qb (1e15 rad on a continuous joint: 0.04 rad of wrapping error) would
+    let D_p(qb) stand in for a configuration it is not. Forward kinematics reads continuous
+    coordinates through cos and sin only, so a distance mod 2 pi is a distance between
+    configurations.
+
+    Consequence. For a piece [t0, t1] with Delta = (t1 - t0) dq and t = t0 + s (t1 - t0),
+
+        |q(t) - q~(t0)| <= s |Delta| + e,    |q(t) - q~(t1)| <= (1 - s) |Delta| + e,
+
+    the hypothesis of :func:`cspace_ompl.bounds.certify_segment_pairs` with c0 = q~(t0),
+    c1 = q~(t1), a = |Delta|: the piece is tested with B_p(|Delta| + 2 e).
+    """
+    return 2 * _FP_SLACK * (np.abs(qa) + np.abs(q_end) + np.abs(dq))
+
+
+def segment_points(qa: np.ndarray, dq: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The evaluated configurations q~(t) = fl(qa + t dq), (k, n), for parameters t (k,)."""
+    return qa[None, :] + t[:, None] * dq[None, :]
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The work list of one bisection level: steps 1 and 5 of :func:`certify_segment`.
+
+    Step 1. The pieces [t0_k, t0_k + width] of the list and the pieces certified so far partition
+    [0, 1], and every piece end is an evaluated parameter: the list starts as the whole [0, 1]
+    with both ends evaluated (:meth:`whole`); the certified pieces of a level leave it and the
+    others stay (:meth:`keep`); a piece that stays is replaced by its two halves once its midpoint
+    is evaluated (:meth:`halve`). So when every piece of a level is certified, every piece of a
+    partition of [0, 1] is, and it suffices to show that a certified piece is free (steps 2, 4).
+    All pieces of a level have the same width, a power of 1/2, and are kept in segment order, so
+    the first midpoint of a level found in collision is the earliest along the segment.
+
+    Attributes:
+        t0: Start parameters (k,), increasing.
+        width: The common width in t.
+        D0: Pair distances at the pieces' starts (k, P) [m].
+        D1: Pair distances at the pieces' ends (k, P) [m].
+        i0: Indices of the start configurations in evaluation order (0: qa, 1: qb, then the
+            midpoints as evaluated) (k,), for the local radii of step 2b.
+        i1: Indices of the end configurations (k,).
+        evaluated: Configurations evaluated so far (the next index).
+    """
+
+    t0: np.ndarray
+    width: float
+    D0: np.ndarray
+    D1: np.ndarray
+    i0: np.ndarray
+    i1: np.ndarray
+    evaluated: int
+
+    @classmethod
+    def whole(cls, D_ends: np.ndarray) -> "_Pieces":
+        """The single piece [0, 1], from the pair distances at qa and qb (2, P)."""
+        return cls(np.array([0.0]), 1.0, D_ends[0:1], D_ends[1:2], np.array([0]), np.array([1]), 2)
+
+    def keep(self, mask: np.ndarray) -> "_Pieces":
+        """The pieces where ``mask`` (k,) is True."""
+        return _Pieces(self.t0[mask], self.width, self.D0[mask], self.D1[mask], self.i0[mask],
+                       self.i1[mask], self.evaluated)
+
+    def too_short(self, span: float, min_length: float) -> bool:
+        """Step 5: True when the pieces are shorter than ``min_length``, which stops the check.
+
+        A piece's length in the max-abs joint norm is span * width, span = max_j |dq_j| (finite
+        by step 0). Level l (l = 0, 1, ...) holds at most 2^l pieces of width 2^-l, and its failing
+        pieces are bisected only when span 2^-l >= min_length. So if L is the last level bisected,
+        2^L <= span / min_length, and at most 1 + 2 + ... + 2^L = 2^(L+1) - 1
+        <= 2 span / min_length - 1 midpoints are queried in all: the check terminates for any
+        min_length > 0 (``min_length`` <= 0 is not refused, and then a segment that grazes an
+        obstacle is bisected for ever).
+        """
+        return span * self.width < min_length
+
+    def halve(self, Dm: np.ndarray) -> "_Pieces":
+        """Every piece replaced by its two halves [t0, tm] and [tm, t0 + width], in segment
+        order, from the pair distances Dm (k, P) at the midpoints tm = t0 + width / 2."""
+        half = self.width / 2
+        im = np.arange(self.evaluated, self.evaluated + self.t0.size)
+        return _Pieces(_interleave(self.t0, self.t0 + half), half,
+                       _interleave(self.D0, Dm), _interleave(Dm, self.D1),
+                       _interleave(self.i0, im), _interleave(im, self.i1),
+                       self.evaluated + self.t0.size)
+
+
+def _certify_level(pieces: _Pieces, h: np.ndarray, bound: DisplacementBound, tol: float,
+                   retry: _PieceRadii | _WholeSegmentRadii | None) -> np.ndarray:
+    """Steps 2 and 2b of :func:`certify_segment`: which pieces of a level are certified, (k,) bool.
+
+    Step 2. A piece [t0, t1] is certified when :func:`cspace_ompl.bounds.certify_segment_pairs`
+    accepts its end distances with B_p(h), h = |Delta| + 2 e: every pair has D_p(t0) > tol,
+    D_p(t1) > tol and
+
+        D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta| + 2 e).
+
+    By step 4 (:func:`rounding_slack`) the exact points q(t) of the piece satisfy that rule's
+    hypothesis with c0 = q~(t0), c1 = q~(t1), a = |Delta|; every kind's B_p is at least a linear
+    displacement bound valid within the joint limits (:meth:`DisplacementBound.pair_bounds`),
+    and the motions stay there (step 0). So the rule's claim applies: every configuration of the
+    exact piece is collision-free. All pieces of a level have the same h, so B_p is computed once.
+
+    Step 2b. A piece that fails but whose ends are clear (only there can another bound help) is
+    tested again by the same rule with a local bound ``retry.bounds`` (:func:`_local_retry`).
+    Each bound is valid on its own, so passing either certifies the piece.
+
+    Args:
+        pieces: The level's pieces.
+        h: |Delta| + 2 e [rad or m] (n,), the same for every piece of the level.
+        bound: The configuration-free bound.
+        tol: The backend's absolute error [m].
+        retry: The local bound of step 2b, or None.
+    """
+    ok = certify_segment_pairs(pieces.D0, pieces.D1, bound.pair_bounds(h), tol)
+    if retry is not None:
+        again = np.flatnonzero(~ok & segment_ends_clear(pieces.D0, pieces.D1, tol))
+        if again.size:
+            ok[again] = certify_segment_pairs(pieces.D0[again], pieces.D1[again],
+                                              retry.bounds(pieces, again, h), tol)
+    return ok
+
+
+def _local_retry(bound: DisplacementBound, qa: np.ndarray, q_end: np.ndarray, abs_dq: np.ndarray,
+                 slack: np.ndarray, cache: DistanceCache | None
+                 ) -> _PieceRadii | _WholeSegmentRadii | None:
+    """Step 2b of :func:`certify_segment`: the local bound of :data:`LOCAL_SEGMENT_MODE`, or None
+    (mode ``"off"``, or a bound without local radii).
+
+    Why a local bound may replace B_p in step 2. Step 2 only uses, for every body point and
+    joint j, a bound on dist(p, axis_j) along the straight motions it integrates over: from
+    either piece end to q(t), and (self pairs, bounds.py item 2) to the configurations with the
+    shared joints reset to that end. Every coordinate of each of these configurations is a
+    coordinate of c0 = q~(t0), c1 = q~(t1) or q(t), so they and the motions between them lie in
+    Q, the box spanned by c0, c1 and the exact piece: convex, within the joint limits (step 0),
+    containing c0 and c1, and inside Box(c0, dq) and Box(c1, dq) for dq = |Delta| + 2 e (step 4;
+    at t = 1, c1 = qb is qa + dq up to e and whole turns, which forward kinematics does not
+    see). So the local radii from A = min(A(c0), A(c1)) and dq bound dist(p, axis_j) on Q
+    (:class:`cspace_ompl.bounds.LocalRadii`, "Two centres"), and the ``link`` pair rule with
+    them, B_p^loc, is linear in the offsets for fixed radii and valid on Q: the linear bound that
+    :func:`cspace_ompl.bounds.certify_segment_pairs` needs.
+    """
+    local = bound.local if LOCAL_SEGMENT_MODE != "off" else None
+    if local is None:
+        return None
+    if LOCAL_SEGMENT_MODE == "piece":
+        return _PieceRadii(local, qa, q_end, cache)
+    return _WholeSegmentRadii(local, qa, q_end, abs_dq, slack, cache)
+
+
+class _PieceRadii:
+    """Step 2b, mode ``"piece"``: the local bound of each piece from its own two ends.
+
+    For a piece with evaluated ends c0, c1 and h = |Delta| + 2 e, the radii
+    Rl = LocalRadii.radii(min(A(c0), A(c1)), h) and B_p^loc = the ``link`` rule with Rl for the
+    offsets h (``LocalRadii.pair_bounds``): valid on the piece's Q by :func:`_local_retry`. One
+    forward kinematics per configuration whose axis distances a retried piece needs, computed
+    when first needed (a level's midpoints in one batch; the segment's ends through the cache)
+    and kept for the pieces after it.
+    """
+
+    def __init__(self, local, qa: np.ndarray, q_end: np.ndarray,
+                 cache: DistanceCache | None) -> None:
+        self.local, self.qa, self.q_end, self.cache = local, qa, q_end, cache
+        self.Qs: list[np.ndarray] = [qa, q_end]  # evaluated configurations, by index
+        self.rows: dict[int, int] = {}  # configuration index -> row of self.A
+        self.A = np.empty((0, 0, 0))
+
+    def add(self, Qm: np.ndarray) -> None:
+        """Record a level's midpoints (k, n): they get the next indices (:class:`_Pieces`)."""
+        self.Qs.extend(Qm)
+
+    def bounds(self, pieces: _Pieces, which: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """B_p^loc (r, P) [m] of the pieces ``which`` (r,) of the level, offsets h (n,)."""
+        e0, e1 = pieces.i0[which].tolist(), pieces.i1[which].tolist()
+        need = sorted(set(e0 + e1).difference(self.rows))
+        if need:
+            ends = [k for k in need if k < 2]
+            mids = [self.Qs[k] for k in need if k >= 2]
+            parts = ([_end_axis_distances(self.local, self.qa, self.q_end, self.cache)[ends]]
+                     if ends else [])
+            if mids:
+                parts.append(self.local.axis_distances(np.stack(mids)))
+            self.rows.update((k, self.A.shape[0] + r) for r, k in enumerate(need))
+            self.A = np.concatenate(parts if not self.A.size else [self.A] + parts)
+        A = np.minimum(self.A[[self.rows[k] for k in e0]], self.A[[self.rows[k] for k in e1]])
+        return self.local.pair_bounds(A, h)
+
+
+class _WholeSegmentRadii:
+    """Step 2b, mode ``"whole"``: the local radii of the whole segment, reused by every piece.
+
+    Rw = LocalRadii.radii(min(A(qa), A(qb)), |dq| + 2 e) holds on the Q of the whole segment
+    (:func:`_local_retry` with the single piece [0, 1]), which contains every piece's Q. The
+    ``link`` rule with fixed radii is linear in the offsets, so a piece of width w gets
+    B_p^loc(w |dq| + 2 e) = w B_p^loc(|dq|) + B_p^loc(2 e). Two forward kinematics per segment
+    (its ends, through the cache), computed when a piece first needs them.
+    """
+
+    def __init__(self, local, qa: np.ndarray, q_end: np.ndarray, abs_dq: np.ndarray,
+                 slack: np.ndarray, cache: DistanceCache | None) -> None:
+        self.local, self.qa, self.q_end, self.cache = local, qa, q_end, cache
+        self.abs_dq, self.slack = abs_dq, slack
+        self.B: np.ndarray | None = None  # (2, P): B^loc(|dq|) and B^loc(2 e)
+
+    def add(self, Qm: np.ndarray) -> None:
+        """Nothing to record: the bound only reads the segment's ends."""
+
+    def bounds(self, pieces: _Pieces, which: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """B_p^loc (P,) [m] shared by every piece of the level (``which`` and h unused)."""
+        if self.B is None:
+            A_ends = _end_axis_distances(self.local, self.qa, self.q_end, self.cache)
+            Rw = self.local.radii(np.minimum(A_ends[0], A_ends[1])[None], self.abs_dq + self.slack)
+            self.B = self.local.pair_bounds_with(np.concatenate([Rw, Rw]),
+                                                 np.stack([self.abs_dq, self.slack]))
+        return pieces.width * self.B[0] + self.B[1]
 
 
 def _end_axis_distances(local, qa: np.ndarray, qb: np.ndarray,
                         cache: DistanceCache | None) -> np.ndarray:
-    """Axis distances A (2, G, n) at the segment's ends (bounds.py, item 4), through the cache."""
+    """Axis distances A (2, G, n) at the segment's ends (``LocalRadii.axis_distances``),
+    through the cache."""
     rows = [cache.get_aux(q) if cache is not None else None for q in (qa, qb)]
     missing = [i for i, r in enumerate(rows) if r is None]
     if missing:
@@ -459,5 +650,6 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
 
 __all__ = ["DiscreteResult", "DistanceCache", "REASON_CERTIFIED", "REASON_END", "REASON_LIMITS",
            "REASON_MIDPOINT", "REASON_MIN_LENGTH", "REASON_NONFINITE", "REASON_START",
-           "SegmentResult", "certify_segment", "discrete_segment_check", "discrete_steps",
-           "ompl_max_extent", "ompl_metric"]
+           "SegmentReason", "SegmentResult", "certify_segment", "check_ends",
+           "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
+           "rounding_slack", "segment_points"]
