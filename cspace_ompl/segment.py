@@ -186,23 +186,24 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
     Soundness (certified => every configuration of the segment is collision-free, however thin the
     obstacles are). Each step is proved in the docstring of the function that applies it:
 
-    0. The ends are finite and within the joint limits, where the joint radii hold
-       (:func:`check_ends`).
-    1. The certified pieces partition [0, 1], with evaluated ends (:class:`_Pieces`), so it
-       suffices that a certified piece is free.
-    2. A certified piece is free (:func:`_certify_level`, by the rule
-       :func:`cspace_ompl.bounds.certify_segment_pairs`).
-    2b. The local bound is a valid bound for the piece, in either mode (:func:`_local_retry`,
-       :class:`_PieceRadii`, :class:`_WholeSegmentRadii`).
-    3. Nothing else enters: the argument uses only the distance function, never the obstacle's
-       shape or size. A 2 mm plate, a wire or a point obstacle has a distance like any other
-       body, and if the piece crossed it, d_p would reach 0 on the piece, contradicting step 2.
-       Nor does the spacing of the evaluated configurations enter the proof, which is where a
-       discrete check (test every r rad) misses an obstacle thinner than the motion between two
-       tests.
-    4. The evaluated configurations are within e of the exact segment's (:func:`rounding_slack`).
-    5. The check terminates after at most 2 max_j |dq_j| / min_length - 1 midpoints
-       (:meth:`_Pieces.too_short`).
+    * Step 0. The ends are finite and within the joint limits, where the joint radii hold
+      (:func:`check_ends`).
+    * Step 1. The certified pieces partition [0, 1], with evaluated ends (:class:`_Pieces`), so
+      it suffices that a certified piece is free.
+    * Step 2. A certified piece is free (:func:`_certify_level`, by the rule
+      :func:`cspace_ompl.bounds.certify_segment_pairs`).
+    * Step 2b. The local bound is a valid bound for the piece, in either mode
+      (:func:`_local_retry`, :class:`_PieceRadii`, :class:`_WholeSegmentRadii`).
+    * Step 3. Nothing else enters: the argument uses only the distance function, never the
+      obstacle's shape or size. A 2 mm plate, a wire or a point obstacle has a distance like any
+      other body, and if the piece crossed it, d_p would reach 0 on the piece, contradicting
+      step 2. Nor does the spacing of the evaluated configurations enter the proof, which is
+      where a discrete check (test every r rad) misses an obstacle thinner than the motion
+      between two tests.
+    * Step 4. The evaluated configurations are within e of the exact segment's
+      (:func:`rounding_slack`).
+    * Step 5. The check terminates after at most 2 max_j |dq_j| / min_length - 1 midpoints
+      (:meth:`_Pieces.too_short`).
 
     Args:
         distance: The exact distance object (robot + scene + backend); its ``tolerance`` [m] is
@@ -299,14 +300,15 @@ def rounding_slack(qa: np.ndarray, q_end: np.ndarray, dq: np.ndarray) -> np.ndar
 
     The evaluated configurations are q~(t) = fl(qa + t dq) (:func:`segment_points`; and qb
     itself at t = 1, the same configuration as qa + dq up to rounding and whole turns of
-    continuous joints), within e_j of the exact q(t): t is a dyadic rational, so t dq is exact up
-    to one rounding, and the sum adds one more. The |qb_j| term covers dq itself: computing
-    qb - qa and wrapping it (a reduction modulo fl(2 pi), 2.4e-16 rad short of 2 pi per turn)
-    errs by under 2 eps (|qa_j| + |qb_j| + pi), so qb is within e_j of qa + dq (mod 2 pi);
-    without it a far-off qb (1e15 rad on a continuous joint: 0.04 rad of wrapping error) would
-    let D_p(qb) stand in for a configuration it is not. Forward kinematics reads continuous
-    coordinates through cos and sin only, so a distance mod 2 pi is a distance between
-    configurations.
+    continuous joints), within e_j of the exact q(t): t is a dyadic rational, so t dq is exact
+    up to one rounding, and the sum adds one more (together below eps (|qa_j| + |dq_j|), an
+    eighth of e_j; the margin also absorbs the rounding of |Delta| + 2 e itself). The |qb_j|
+    term covers dq itself: computing qb - qa and wrapping it (a reduction modulo fl(2 pi),
+    2.4e-16 rad short of 2 pi per turn) errs by under 2 eps (|qa_j| + |qb_j| + pi), so qb is
+    within e_j of qa + dq (mod 2 pi); without it a far-off qb (1e15 rad on a continuous joint:
+    0.04 rad of wrapping error) would let D_p(qb) stand in for a configuration it is not.
+    Forward kinematics reads continuous coordinates through cos and sin only, so a distance
+    mod 2 pi is a distance between configurations.
 
     Consequence. For a piece [t0, t1] with Delta = (t1 - t0) dq and t = t0 + s (t1 - t0),
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from cspace_ompl.bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, certify_segment_pairs,
-                                classify_cells, joint_radii, sampled_max_displacement)
+                                classify_cells, joint_radii, sampled_max_displacement,
+                                segment_ends_clear)
 from cspace_ompl.distance import ExactDistance, build_pairs
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import Obstacle, Scene
@@ -22,7 +23,7 @@ def robot(request):
     return load_robot(request.param)
 
 
-def test_2r_constants_match_the_errata():
+def test_2r_constants_and_the_euclidean_lipschitz_constant():
     r = load_robot("configs/robots/planar_2r.yaml")
     R = joint_radii(r)
     np.testing.assert_allclose(R, [[1.0, 0.0], [1.7, 0.7]])
@@ -130,3 +131,31 @@ def test_segment_certificate_rule():
     assert certify_segment_pairs(Da, Db, np.array([[0.39, 0.9]]), 0.0)[0]
     assert not certify_segment_pairs(Da, Db, np.array([[0.41, 0.9]]), 0.0)[0]
     assert not certify_segment_pairs(-Da, Db, np.array([[0.0, 0.0]]), 0.0)[0]
+
+
+def test_segment_rule_is_strict_to_the_ulp():
+    """The piece test of the certified segment check (segment.py, step 2): both ends clear and
+    Da + Db - 2 tol > B, strictly; one ulp short is a rejection."""
+    tol = 1e-9
+    Da = np.array([[0.3, 0.05, 0.7]])
+    Db = np.array([[0.2, 0.45, 0.1]])
+    S = Da + Db - 2 * tol  # as the rule computes it
+    below, above = np.nextafter(S, -np.inf), np.nextafter(S, np.inf)
+    assert certify_segment_pairs(Da, Db, below, tol)[0]
+    assert not certify_segment_pairs(Da, Db, S, tol)[0]  # equality does not certify
+    for p in range(3):  # one pair one ulp short is enough to refuse
+        B = below.copy()
+        B[0, p] = above[0, p]
+        assert not certify_segment_pairs(Da, Db, B, tol)[0], p
+    # Ends clear means every pair strictly above tol at both ends, whatever the sum.
+    big = np.full((1, 3), 10.0)
+    for Dx in (np.array([[tol, 1.0, 1.0]]), np.array([[1.0, 1.0, np.nextafter(tol, 0)]])):
+        assert not segment_ends_clear(Dx, big, tol)[0] and not segment_ends_clear(big, Dx, tol)[0]
+        assert not certify_segment_pairs(Dx, big, np.zeros((1, 3)), tol)[0]
+        assert not certify_segment_pairs(big, Dx, np.zeros((1, 3)), tol)[0]
+    just = np.array([[np.nextafter(tol, 1.0)] * 3])
+    assert segment_ends_clear(just, big, tol)[0] and certify_segment_pairs(just, big, big - 1, tol)[0]
+    # Rows are pieces; a (P,) bound is shared by every row; no pairs: nothing to refute.
+    rows = certify_segment_pairs(np.vstack([Da, Da]), np.vstack([Db, Db * 0]), below[0], tol)
+    assert rows.tolist() == [True, False]
+    assert certify_segment_pairs(np.zeros((4, 0)), np.zeros((4, 0)), np.zeros(0), tol).all()

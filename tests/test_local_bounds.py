@@ -12,13 +12,14 @@ import pytest
 
 import cspace_ompl.bounds as bounds_mod
 import cspace_ompl.segment as segment_mod
-from cspace_ompl.bounds import (DisplacementBound, LocalRadii, _probe_points, hull_points,
-                                joint_radii, local_radii_pay)
+from cspace_ompl.bounds import (_LOCAL_FP_SLACK, DisplacementBound, LocalRadii, _axis_bases,
+                                _probe_points, hull_points, joint_radii, local_radii_pay)
 from cspace_ompl.distance import ExactDistance, build_pairs
 from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import PRISMATIC, _finish, load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
-from cspace_ompl.segment import DistanceCache, certify_segment
+from cspace_ompl.segment import (DistanceCache, _local_retry, _Pieces, certify_segment,
+                                 rounding_slack, segment_points)
 
 H2 = 2 * PLANAR_HALF_HEIGHT
 
@@ -470,3 +471,122 @@ def test_module_default_switch(monkeypatch):
     monkeypatch.setattr(bounds_mod, "LOCAL_RADII_DEFAULT", False)
     ur5 = load_robot("ur5")
     assert DisplacementBound.build(ur5, build_pairs(ur5, Scene(())), "link").local is None
+
+
+# ====================================================================== LocalRadii's pieces
+def test_axis_bases_span_the_plane_orthogonal_to_the_axis():
+    rng = np.random.default_rng(6)
+    axes = np.vstack([np.eye(3), -np.eye(3), rng.normal(size=(20, 3)) * rng.uniform(0.1, 5, (20, 1))])
+    B = _axis_bases(axes)
+    u = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("nka,nkb->nab", B, B), np.broadcast_to(np.eye(2), (len(axes), 2, 2)),
+                               atol=1e-14)
+    np.testing.assert_allclose(np.einsum("nka,nk->na", B, u), 0.0, atol=1e-14)
+    # So |B^T v| is the distance of v to the axis line through the origin.
+    v = rng.normal(size=(len(axes), 3))
+    along = np.einsum("nk,nk->n", v, u)[:, None] * u
+    np.testing.assert_allclose(np.linalg.norm(np.einsum("nka,nk->na", B, v), axis=1),
+                               np.linalg.norm(v - along, axis=1), rtol=1e-13)
+
+
+def test_hull_matrix_gives_the_world_hull_points(robot):
+    """The stacked planning-joint frames times the block matrix are the hull points placed by the
+    robot's own forward kinematics (fixed joints between anchor and geometry included)."""
+    L = _local(robot)
+    hulls = [hull_points(g.geometry) for g in robot.geom_model.geometryObjects]
+    rng = np.random.default_rng(12)
+    data = robot.model.createData()
+    for q in rng.uniform(robot.lower, robot.upper, (5, robot.n)):
+        pin.forwardKinematics(robot.model, data, robot.to_pin(q))
+        H = np.hstack([np.eye(4)] + [data.oMi[j].homogeneous for j in L._frames])  # [H_0 ... H_F]
+        P = H @ L._Zbd  # (4, G K)
+        for g, (M, (K, _)) in enumerate(zip(robot.geometry_placements(q), hulls)):
+            world = K @ np.asarray(M.rotation).T + np.asarray(M.translation)
+            got = P[:3, g * L._K:(g + 1) * L._K].T
+            np.testing.assert_allclose(got, world[np.arange(L._K) % len(world)], atol=1e-12)
+            np.testing.assert_array_equal(P[3, g * L._K:(g + 1) * L._K], 1.0)
+
+
+def test_fp_allowance_reach_bounds_every_world_coordinate(robot):
+    """reach (1e-9 per m of it is the allowance) is at least the norm of every joint origin and of
+    every point of every hull (K_g plus e_g) at configurations within the limits."""
+    L = _local(robot)
+    reach = L._fp / _LOCAL_FP_SLACK - 1.0
+    hulls = [hull_points(g.geometry) for g in robot.geom_model.geometryObjects]
+    rng = np.random.default_rng(14)
+    data = robot.model.createData()
+    corners = np.array(np.meshgrid(*zip(robot.lower, robot.upper))).reshape(robot.n, -1).T
+    worst = 0.0
+    for q in np.vstack([corners, rng.uniform(robot.lower, robot.upper, (20, robot.n))]):
+        pin.forwardKinematics(robot.model, data, robot.to_pin(q))
+        worst = max([worst] + [float(np.linalg.norm(data.oMi[j].translation))
+                               for j in range(robot.model.njoints)])
+        for M, (K, e) in zip(robot.geometry_placements(q), hulls):
+            world = K @ np.asarray(M.rotation).T + np.asarray(M.translation)
+            worst = max(worst, float(np.linalg.norm(world, axis=1).max()) + e)
+    assert worst <= reach, (worst, reach)
+
+
+# ====================================================================== step 2b of segment.py
+def _bisect(dist, bound, qa, qb, levels):
+    """The pieces of a bisection level and the local retry object, built as certify_segment
+    builds them (every piece halved, whatever its test says)."""
+    dq = dist.robot.difference(qa, qb)
+    slack = rounding_slack(qa, qb, dq)
+    D_ends = dist.pair_distances_batch(np.stack([qa, qb]))
+    retry = _local_retry(bound, qa, qb, np.abs(dq), slack, None)
+    pieces = _Pieces.whole(D_ends)
+    for _ in range(levels):
+        Qm = segment_points(qa, dq, pieces.t0 + pieces.width / 2)
+        retry.add(Qm)
+        pieces = pieces.halve(dist.pair_distances_batch(Qm))
+    return pieces, retry, dq, np.abs(dq) * pieces.width + slack
+
+
+def _tree_scene():
+    return Scene((Obstacle("ball", "sphere", (0.1,), (0.3, 0.2, 0.1)),
+                  Obstacle("b", "box", (0.2, 0.2, 0.2), (-0.3, 0.1, 0.2))))
+
+
+@pytest.mark.parametrize("robot_name", ["configs/robots/planar_3r.yaml", "continuous", "tree"])
+def test_step2b_local_bound_holds_along_every_piece(robot_name, segment_mode, tmp_path_factory):
+    """The local bound B^loc of a piece [t0, t1], in either mode, bounds how far every pair's
+    distance falls along the exact piece from either end (the oracle: the exact distances at
+    sampled points of the piece, planar backend, or coal with self pairs for the tree robot):
+    d_p(q(t)) >= D_p(t0) - s B^loc and >= D_p(t1) - (1 - s) B^loc, s = (t - t0) / (t1 - t0).
+    It is never above the configuration-free bound."""
+    if robot_name == "tree":
+        robot, scene, backend = _tree_robot(), _tree_scene(), "coal"
+    else:
+        robot = (_continuous_arm(tmp_path_factory) if robot_name == "continuous"
+                 else load_robot(robot_name))
+        scene = Scene((_box2d("upper", -0.3, 0.3, 0.5, 0.8), _box2d("right", 0.6, 1.0, -0.2, 0.1)),
+                      planar=True)
+        backend = "planar"
+    dist = ExactDistance(robot, scene, backend)
+    bound = DisplacementBound.build(robot, dist.pairs, "link", local=True)
+    tol = 2 * dist.tolerance + 1e-12
+    rng = np.random.default_rng(31)
+    tight = 0.0
+    for i in range(6):
+        qa = rng.uniform(robot.lower, robot.upper)
+        qb = qa + rng.uniform(-1, 1, robot.n) * (1.2 if i % 2 else 0.5)
+        qb = np.where(robot.wraps, qb, np.clip(qb, robot.lower, robot.upper))
+        for levels in (0, 1, 3):
+            pieces, retry, dq, h = _bisect(dist, bound, qa, qb, levels)
+            k = pieces.t0.size
+            B = np.broadcast_to(retry.bounds(pieces, np.arange(k), h), (k, len(dist.pairs)))
+            assert np.all(B <= bound.pair_bounds(h) + 1e-12)
+            s = rng.uniform(0.0, 1.0, (k, 8))
+            X = segment_points(qa, dq, (pieces.t0[:, None] + s * pieces.width).reshape(-1))
+            D = dist.pair_distances_batch(X).reshape(k, 8, -1)
+            ok = (pieces.D0 > 0)[:, None] & (pieces.D1 > 0)[:, None]  # drops start at d > 0
+            fall0 = pieces.D0[:, None] - D  # how far each pair's distance fell from the start
+            fall1 = pieces.D1[:, None] - D
+            assert np.all((fall0 <= s[..., None] * B[:, None] + tol) | ~ok)
+            assert np.all((fall1 <= (1 - s[..., None]) * B[:, None] + tol) | ~ok)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(ok & (B[:, None] > 1e-6), fall0 / (s[..., None] * B[:, None]), 0.0)
+            tight = max(tight, float(np.nanmax(r)))
+    print(f"{robot_name} ({segment_mode}): largest fall / (s B_loc) {tight:.2f}")
+    assert tight > 0.3  # the pieces are long enough for the bound to matter

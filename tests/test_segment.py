@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
-from cspace_ompl.bounds import DisplacementBound
+import cspace_ompl.segment as segment_mod
+from cspace_ompl.bounds import DisplacementBound, _prismatic_travel, certify_segment_pairs
 from cspace_ompl.distance import ExactDistance
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
-from cspace_ompl.segment import (REASON_CERTIFIED, REASON_MIDPOINT, REASON_MIN_LENGTH,
-                                 REASON_START, DistanceCache, certify_segment,
-                                 discrete_segment_check, discrete_steps, ompl_max_extent)
+from cspace_ompl.segment import (DistanceCache, SegmentReason, SegmentResult, _Pieces,
+                                 certify_segment, check_ends, discrete_segment_check,
+                                 discrete_steps, ompl_max_extent, rounding_slack, segment_points)
 
 H = 2 * PLANAR_HALF_HEIGHT
 
@@ -62,7 +64,7 @@ def test_thin_plate_missed_by_discrete_caught_by_certified(arm, plate_scene, bac
     assert dense_collisions(dist, qa, qb, 1e-4).any()
     res = certify_segment(dist, bound, qa, qb)
     assert not res.certified
-    assert res.reason == REASON_MIDPOINT
+    assert res.reason == SegmentReason.MIDPOINT
     # It collides at q1 = 1/64 rad (t = 33/64): the arm's second link crosses the plate there.
     assert res.collision_at == pytest.approx([1 / 64, 0.0])
     assert res.t == pytest.approx(33 / 64)
@@ -86,7 +88,7 @@ def test_random_segments_agree_with_dense_check(arm, seed_scene):
             n_cert += 1
             assert not dense.any(), f"certified segment {qa} -> {qb} collides"
         else:
-            assert res.reason != REASON_CERTIFIED
+            assert res.reason != SegmentReason.CERTIFIED
         if dense.any():
             n_coll += 1
             assert not res.certified
@@ -94,7 +96,7 @@ def test_random_segments_agree_with_dense_check(arm, seed_scene):
             assert res.collision_at is not None and dist.in_collision(res.collision_at)
         elif not res.certified:
             # Free but not proven: only possible by grazing within min_length of an obstacle.
-            assert res.reason == REASON_MIN_LENGTH
+            assert res.reason == SegmentReason.MIN_LENGTH
     assert n_cert > 10 and n_coll > 10  # both outcomes are exercised
 
 
@@ -128,7 +130,7 @@ def test_endpoint_collision_and_min_length(arm, seed_scene):
     bound = DisplacementBound.build(arm, dist.pairs, "link")
     q_bad = np.array([math.pi / 2, 0.0])  # the arm points straight through the upper box
     res = certify_segment(dist, bound, q_bad, np.array([-math.pi / 2, 0.0]))
-    assert not res.certified and res.reason == REASON_START
+    assert not res.certified and res.reason == SegmentReason.START
     assert res.collision_at == pytest.approx(q_bad)
     # A segment that touches a box tangentially: free everywhere except at one point where the
     # distance is 0 within rounding, so it cannot be certified.
@@ -161,3 +163,152 @@ def test_discrete_steps_rules(arm):
     assert off.shape[0] == math.ceil(0.35 / step)
     with pytest.raises(ValueError):
         discrete_steps(arm, qa, qb)
+
+
+def test_reasons_are_strings():
+    """SegmentReason members compare, print and format as the strings they replace."""
+    assert SegmentReason.CERTIFIED == "certified" and f"{SegmentReason.MIN_LENGTH}" == (
+        "uncertifiable below min_length")
+    assert str(SegmentReason.LIMITS) == "outside the joint limits"
+    assert {r.value for r in SegmentReason} == {
+        "certified", "start in collision", "end in collision", "collision at a bisection point",
+        "uncertifiable below min_length", "non-finite configuration", "outside the joint limits"}
+    assert segment_mod.REASON_NONFINITE is SegmentReason.NONFINITE
+
+
+# ====================================================================== the proof's steps
+# Each test checks one step's inequality directly (tests/test_local_bounds.py covers the local
+# radii that step 2b relies on).
+
+#: pi to 60 digits, for exact arithmetic modulo 2 pi.
+PI = Fraction("3.14159265358979323846264338327950288419716939937510582097494459")
+
+
+def _mod_2pi_gap(x: Fraction) -> Fraction:
+    """Distance of the exact rational x to the nearest multiple of 2 pi."""
+    r = x - 2 * PI * math.floor(x / (2 * PI))
+    return min(r, 2 * PI - r)
+
+
+def test_step0_refuses_non_finite_and_out_of_limit_ends(arm):
+    r3 = load_robot("configs/robots/planar_3r.yaml")  # bounded revolute joints [-pi, pi]
+    disk = load_robot("configs/robots/disk.yaml")  # prismatic joints [0, 10] m
+    for robot in (r3, disk):
+        q = (robot.lower + robot.upper) / 2
+        assert check_ends(robot, q, q) is None
+        for j in range(robot.n):
+            for edge, out in ((robot.upper[j] + 1e-12, math.inf), (robot.lower[j] - 1e-12, -math.inf)):
+                at = q.copy()
+                at[j] = edge  # within the 1e-12 of Robot.check_configuration: admitted
+                assert check_ends(robot, q, at) is None and check_ends(robot, at, q) is None
+                at[j] = np.nextafter(edge, out)
+                assert check_ends(robot, q, at) == SegmentReason.LIMITS
+                assert check_ends(robot, at, q) == SegmentReason.LIMITS
+            bad = q.copy()
+            bad[j] = math.nan
+            assert check_ends(robot, q, bad) == SegmentReason.NONFINITE
+            bad[j] = -math.inf  # non-finite wins over the limits
+            assert check_ends(robot, bad, q) == SegmentReason.NONFINITE
+    # Continuous joints have no limits: any finite angle is a configuration.
+    assert check_ends(arm, np.array([1e15, -3e14]), np.array([0.0, 0.0])) is None
+    # Whatever step 0 admits keeps every prismatic joint within the travel the radii assume.
+    travel = _prismatic_travel(disk)
+    for p in disk.planning_joints:
+        far = max(abs(p.lower - 1e-12), abs(p.upper + 1e-12))
+        assert far < travel[p.joint_id]
+
+
+@pytest.mark.parametrize("qa,qb", [
+    ((1e15, 0.3), (0.3, -0.2)),                  # huge start, the end near 0
+    ((-1.0, 0.0), (1204030000000020.0, 0.0)),    # huge end (0.04 rad of wrapping error)
+    ((-3e14, 2.9), (7e14 + 0.5, -2.9)),          # both huge, a joint crossing +-pi
+    ((0.1, -1.0), (3.0, 2.5)),                   # ordinary angles, a long segment
+])
+def test_step4_slack_covers_the_rounding_of_the_evaluated_configurations(arm, qa, qb):
+    """q~(t) = fl(qa + t dq) is within e = slack / 2 of the exact qa + t dq at every dyadic t
+    bisection can reach, and qb within e of qa + dq modulo 2 pi (exact rational arithmetic)."""
+    qa, qb = np.array(qa), np.array(qb)
+    dq = arm.difference(qa, qb)
+    e = [Fraction(float(x)) for x in rounding_slack(qa, qb, dq) / 2]
+    t = np.array([k / 2 ** 10 for k in range(1, 2 ** 10)] + [3 / 2 ** 30, 1 - 2 ** -30])
+    Q = segment_points(qa, dq, t)
+    for j in range(arm.n):
+        a, d = Fraction(float(qa[j])), Fraction(float(dq[j]))
+        worst = max(abs(Fraction(float(Q[i, j])) - (a + Fraction(float(t[i])) * d))
+                    for i in range(len(t)))
+        assert worst <= e[j], (j, float(worst), float(e[j]))
+        assert _mod_2pi_gap(Fraction(float(qb[j])) - (a + d)) <= e[j], j
+
+
+def test_step2_piece_test_is_the_tested_rule(arm, seed_scene, monkeypatch):
+    """certify_segment decides every piece through bounds.certify_segment_pairs, the rule that
+    tests/test_bounds.py tests; the local retry of step 2b goes through it too."""
+    dist = ExactDistance(arm, seed_scene, "planar")
+    qa, qb = np.array([-1.5, 0.3]), np.array([-0.5, -0.3])  # certified after two levels
+    calls = []
+
+    def spy(Da, Db, B, tol):
+        calls.append(np.ndim(B))
+        return certify_segment_pairs(Da, Db, B, tol)
+
+    # Mode "whole" hands the rule one (P,) local bound for all retried pieces, the level test a
+    # (1, P) one: the call shapes tell them apart.
+    monkeypatch.setattr(segment_mod, "LOCAL_SEGMENT_MODE", "whole")
+    for local in (False, True):
+        bound = DisplacementBound.build(arm, dist.pairs, "link", local=local)
+        plain = certify_segment(dist, bound, qa, qb)
+        calls.clear()
+        with monkeypatch.context() as m:
+            m.setattr(segment_mod, "certify_segment_pairs", spy)
+            spied = certify_segment(dist, bound, qa, qb)
+        assert plain.certified and plain.queries == 4
+        assert spied == SegmentResult(True, None, 4, SegmentReason.CERTIFIED, None)
+        assert calls.count(2) == 3  # one per level: [0, 1], its halves, the last quarters
+        assert (1 in calls) == local  # the retries of step 2b
+        # A rule that accepts nothing leaves nothing certified.
+        with monkeypatch.context() as m:
+            m.setattr(segment_mod, "certify_segment_pairs",
+                      lambda Da, Db, B, tol: np.zeros(Da.shape[:-1], dtype=bool))
+            refused = certify_segment(dist, bound, qa, qb, min_length=0.05)
+        assert not refused.certified and refused.reason == SegmentReason.MIN_LENGTH
+
+
+def test_step1_pieces_partition_the_segment_with_evaluated_ends():
+    """Through any sequence of keep / halve, the pending and the dropped (certified) pieces
+    partition [0, 1], and each piece carries the distances and indices of its own two ends."""
+    rng = np.random.default_rng(5)
+    f = lambda t: np.stack([t, 2.0 - t], axis=-1)  # "distances" that encode the parameter
+    pieces = _Pieces.whole(f(np.array([0.0, 1.0])))
+    params = {0: 0.0, 1: 1.0}  # evaluation index -> parameter
+    done = 0.0
+    for _ in range(6):
+        keep = rng.uniform(size=pieces.t0.size) < 0.7
+        keep[0] = True
+        done += pieces.width * np.count_nonzero(~keep)
+        pieces = pieces.keep(keep)
+        tm = pieces.t0 + pieces.width / 2
+        params.update(zip(range(pieces.evaluated, pieces.evaluated + tm.size), tm))
+        pieces = pieces.halve(f(tm))
+        t1 = pieces.t0 + pieces.width
+        assert np.all(np.diff(pieces.t0) > 0) and done + pieces.width * pieces.t0.size == 1.0
+        np.testing.assert_array_equal(pieces.D0, f(pieces.t0))
+        np.testing.assert_array_equal(pieces.D1, f(t1))
+        assert [params[i] for i in pieces.i0] == pieces.t0.tolist()
+        assert [params[i] for i in pieces.i1] == t1.tolist()
+
+
+@pytest.mark.parametrize("min_length", [0.1, 0.03, 0.01])
+def test_step5_bisection_stops_within_the_midpoint_bound(min_length):
+    """The worst case: a disk sliding 5e-10 m under a wall (inside the backend's 1e-9 m
+    tolerance) never clears a piece; the check still stops after at most
+    2 span / min_length - 1 midpoints, and needs about that many."""
+    disk = load_robot("configs/robots/disk.yaml")  # radius 0.2 m
+    dist = ExactDistance(disk, Scene((box2d("wall", 0.0, 10.0, 5.2 + 5e-10, 6.0),), planar=True),
+                         "planar")
+    assert dist.tolerance >= 1e-9
+    bound = DisplacementBound.build(disk, dist.pairs, "link")
+    qa, qb = np.array([2.0, 5.0]), np.array([3.0, 5.0])  # span 1 m
+    res = certify_segment(dist, bound, qa, qb, min_length=min_length)
+    assert not res.certified and res.reason == SegmentReason.MIN_LENGTH
+    midpoints = res.queries - 2
+    assert 1 / min_length - 1 <= midpoints <= 2 / min_length - 1
