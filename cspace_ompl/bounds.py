@@ -767,7 +767,7 @@ def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
 def segment_ends_clear(Da: np.ndarray, Db: np.ndarray, tol: float) -> np.ndarray:
     """(m,) True where every pair has Da > tol and Db > tol: both ends of a segment resolved as
     free by the backend, the first condition of :func:`certify_segment_pairs`."""
-    return np.all((Da > tol) & (Db > tol), axis=-1)
+    return ((Da > tol) & (Db > tol)).all(axis=-1)
 
 
 def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
@@ -815,7 +815,7 @@ def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: fl
     """
     if Da.shape[-1] == 0:
         return np.ones(Da.shape[:-1], dtype=bool)
-    return segment_ends_clear(Da, Db, tol) & np.all(Da + Db - 2 * tol > B, axis=-1)
+    return segment_ends_clear(Da, Db, tol) & (Da + Db - 2 * tol > B).all(axis=-1)
 
 
 def sampled_max_displacement(robot: Robot, centre: np.ndarray, half: np.ndarray, samples: int,

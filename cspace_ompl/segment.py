@@ -19,6 +19,7 @@ import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -325,8 +326,7 @@ def segment_points(qa: np.ndarray, dq: np.ndarray, t: np.ndarray) -> np.ndarray:
     return qa[None, :] + t[:, None] * dq[None, :]
 
 
-@dataclass(frozen=True)
-class _Pieces:
+class _Pieces(NamedTuple):
     """The work list of one bisection level: steps 1 and 5 of :func:`certify_segment`.
 
     Step 1. The pieces [t0_k, t0_k + width] of the list and the pieces certified so far partition
