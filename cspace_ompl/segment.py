@@ -25,6 +25,7 @@ import numpy as np
 
 from .bounds import DisplacementBound, certify_segment_pairs, segment_ends_clear
 from .distance import ExactDistance
+from .robot import Robot
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +43,6 @@ LOCAL_SEGMENT_MODE = "piece"
 
 #: States tested per batched call by :func:`discrete_segment_check`.
 _DISCRETE_CHUNK = 32
-
 
 
 class SegmentReason(StrEnum):
@@ -264,7 +264,7 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
         pieces = pieces.halve(Dm)
 
 
-def check_ends(robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
+def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
     """Step 0 of :func:`certify_segment`: why the segment qa -> q_end is refused, or None.
 
     Refused: an end with a NaN or infinite coordinate (``NONFINITE``: its distances mean
