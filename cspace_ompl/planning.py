@@ -38,7 +38,7 @@ from .bounds import DisplacementBound
 from .distance import ExactDistance
 from .errors import ConfigError, PlanningError
 from .maps.selection import MapOptions
-from .segment import DistanceCache, certify_segment
+from .segment import DistanceCache, SegmentReason, certify_segment
 
 log = logging.getLogger(__name__)
 
@@ -67,14 +67,16 @@ class VerifyResult:
         collision_at: A configuration (n,) on that segment found in collision, or None (not
             certifiable without a collision found, or certified).
         queries: Distance queries spent.
-        reason: ``"certified"``, or why the first bad segment failed.
+        reason: :class:`~cspace_ompl.segment.SegmentReason` of the first bad segment
+            (``CERTIFIED`` when every segment is), or ``"no path"`` in the verification that
+            :func:`plan` reports when it found nothing.
     """
 
     certified: bool
     first_bad_segment: int | None
     collision_at: np.ndarray | None
     queries: int
-    reason: str
+    reason: SegmentReason | str
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,7 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
         queries += res.queries
         if not res.certified:
             return VerifyResult(False, i, res.collision_at, queries, res.reason)
-    return VerifyResult(True, None, None, queries, "certified")
+    return VerifyResult(True, None, None, queries, SegmentReason.CERTIFIED)
 
 
 # ====================================================================== planning

@@ -61,14 +61,6 @@ class SegmentReason(StrEnum):
     LIMITS = "outside the joint limits"
 
 
-#: The reasons under their former module-level names (callers that import them keep working).
-REASON_CERTIFIED = SegmentReason.CERTIFIED
-REASON_START = SegmentReason.START
-REASON_END = SegmentReason.END
-REASON_MIDPOINT = SegmentReason.MIDPOINT
-REASON_MIN_LENGTH = SegmentReason.MIN_LENGTH
-REASON_NONFINITE = SegmentReason.NONFINITE
-REASON_LIMITS = SegmentReason.LIMITS
 
 #: Slack [rad or m] on the joint limits of the segment's ends, as in ``Robot.check_configuration``.
 _LIMIT_SLACK = 1e-12
@@ -650,8 +642,6 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["DiscreteResult", "DistanceCache", "REASON_CERTIFIED", "REASON_END", "REASON_LIMITS",
-           "REASON_MIDPOINT", "REASON_MIN_LENGTH", "REASON_NONFINITE", "REASON_START",
-           "SegmentReason", "SegmentResult", "certify_segment", "check_ends",
+__all__ = ["DiscreteResult", "DistanceCache", "SegmentReason", "SegmentResult", "certify_segment", "check_ends",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
            "rounding_slack", "segment_points"]

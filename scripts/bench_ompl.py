@@ -46,7 +46,7 @@ from cspace_ompl.maps.selection import MapOptions
 from cspace_ompl.ompl.spaces import make_converters, make_space
 from cspace_ompl.planning import plan, verify
 from cspace_ompl.problem import load_mbm_problem, load_problem
-from cspace_ompl.segment import certify_segment, discrete_segment_check
+from cspace_ompl.segment import SegmentReason, certify_segment, discrete_segment_check
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -133,7 +133,7 @@ def bench_segments(args) -> dict:
     collides = [r.collision_at is not None for r in cert_results]
     rows = [["certified", statistics.mean(r.queries for r in cert_results),
              t_cert / len(segs) * 1e3, sum(r.certified for r in cert_results), sum(collides),
-             sum(r.reason == "uncertifiable below min_length" for r in cert_results), "-"]]
+             sum(r.reason == SegmentReason.MIN_LENGTH for r in cert_results), "-"]]
     out["certified"] = {"queries_mean": rows[0][1], "ms_per_segment": rows[0][2],
                         "certified": rows[0][3], "collisions_found": rows[0][4],
                         "uncertifiable": rows[0][5]}

@@ -173,7 +173,6 @@ def test_reasons_are_strings():
     assert {r.value for r in SegmentReason} == {
         "certified", "start in collision", "end in collision", "collision at a bisection point",
         "uncertifiable below min_length", "non-finite configuration", "outside the joint limits"}
-    assert segment_mod.REASON_NONFINITE is SegmentReason.NONFINITE
 
 
 # ====================================================================== the proof's steps

@@ -301,7 +301,7 @@ def test_prismatic_slider_beyond_its_limits_is_not_certified(tmp_path):
     any configuration, so a slider pulled out to 1.5 m (limit 0.5 m) swept through an obstacle
     1.5 m from the axis in a certified motion. Ends beyond the limits are now refused."""
     from cspace_ompl.planning import verify
-    from cspace_ompl.segment import REASON_LIMITS
+    from cspace_ompl.segment import SegmentReason
 
     path = tmp_path / "slider.urdf"
     path.write_text(SLIDER_URDF)
@@ -312,7 +312,7 @@ def test_prismatic_slider_beyond_its_limits_is_not_certified(tmp_path):
     qa, qb = np.array([0.0, 1.5]), np.array([1.0, 1.5])
     assert dense_min_distance(dist, qa, qb) < 0
     res = certify_segment(dist, bound, qa, qb)
-    assert not res.certified and res.reason == REASON_LIMITS
+    assert not res.certified and res.reason == SegmentReason.LIMITS
     prob = type("P", (), {"robot": robot, "scene": scene})()
     assert not verify(prob, np.stack([qa, qb]), distance=dist).certified
     # Within the limits the bound holds (finite differences of the exact distance) and a free
