@@ -112,8 +112,8 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     lines = [f"## Completeness against resolution: `{problem}`", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     if not math_isnan(n_star):
-        lines += [f"The problem states a C-space clearance of {meta.get('clearance')}, so the seed "
-                  f"lesson's Problem 2 predicts completeness for grid steps below it: N > N* = "
+        lines += [f"The problem states a C-space clearance of {meta.get('clearance')}, so grids "
+                  f"whose cells are smaller than it are predicted complete: N > N* = "
                   f"{n_star:.1f} cells per joint (`bench.clearance_prediction`). That bound is "
                   "what a grid labelled by an oracle needs; certified labels need the cell's "
                   "margin test to pass too, which depends on the workspace clearance of the "
@@ -173,7 +173,7 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
     lines += [f"Files: [{csv_path.name}]({csv_rel}) (one row per "
               "combination, columns in `cspace_ompl.bench.COMPLETENESS_DOC`), "
               f"[{Path(log_rel).name}]({log_rel}) (OMPL benchmark log).", ""]
-    readme = [f"**Completeness on `{problem}`** (seed Problem 2 predicts N > {n_star:.1f}): "
+    readme = [f"**Completeness on `{problem}`** (its clearance predicts N > {n_star:.1f}): "
               + " ".join(f.lstrip("- ") for f in facts[:3])]
     return "\n".join(lines), "\n".join(readme)
 

@@ -5,7 +5,7 @@ Two experiments, each a plain-Python function returning one ``dict`` per CSV row
 * :func:`completeness_sweep` (``completeness.py``): success and invalid-path rates of grid
   planning on one problem against resolution, bound, approximation and planner;
   :func:`clearance_prediction` (``prediction.py``) gives the resolution beyond which the
-  problem's known clearance predicts completeness (seed lesson, Problem 2).
+  problem's known clearance predicts completeness (:mod:`.prediction`).
 * :func:`mbm_sweep` (``mbm.py``): every ``requestNNNN.yaml`` of a MotionBenchMaker folder, planned
   in each requested mode plus the plain OMPL baseline (exact ``isValid``, discrete motion checks),
   every returned path verified by the certified check.

@@ -138,7 +138,7 @@ def _completeness_announce(problem: Problem, options: CompletenessOptions,
     if pred is not None:
         text += (f"\n  clearance {pred.clearance:g} rad ({pred.norm} norm): completeness predicted "
                  f"for step < {pred.step:.4g} rad, i.e. N > N* = {pred.resolution:.4g} "
-                 f"(seed Problem 2)")
+                 f"(cells smaller than the clearance)")
     return text
 
 

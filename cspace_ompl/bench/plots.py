@@ -13,7 +13,7 @@ from .tables import to_float, truthy
 
 __all__ = ["PREDICTION_LABEL", "plot_completeness", "plot_mbm"]
 
-PREDICTION_LABEL = "predicted by clearance (seed Problem 2)"
+PREDICTION_LABEL = "predicted by clearance (cells smaller than it)"
 
 
 _COLOURS = {"inner": "tab:green", "inner_walk": "tab:olive", "outer": "tab:red",

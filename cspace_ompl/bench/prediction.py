@@ -1,5 +1,5 @@
-"""The seed's resolution-completeness prediction: from a problem's known clearance to the grid
-resolution N* beyond which a grid has a free channel along a solution path."""
+"""Resolution-completeness prediction: from a problem's known clearance to the grid resolution N*
+beyond which a grid has a free channel along a solution path."""
 
 from __future__ import annotations
 
@@ -41,14 +41,14 @@ class ClearancePrediction:
 
 
 def clearance_prediction(problem: Any) -> ClearancePrediction | None:
-    """The seed's resolution-completeness prediction for a grid on ``problem`` (None: no clearance).
+    """The resolution-completeness prediction for a grid on ``problem`` (None: no clearance).
 
     Setting. The planning box is prod_j [a_j, b_j] (the joint limits; [-pi, pi) on continuous
     joints), a uniform grid has N cells per joint of steps h_j = (b_j - a_j) / N, and the problem
     states that a solution path gamma has C-space clearance delta > 0 in a norm |.|: every q with
     |q - gamma(t)| < delta is collision-free.
 
-    Claim (the seed lesson's Problem 2, in n dimensions). If diam(V) < delta for every cell V,
+    Claim (n dimensions). If diam(V) < delta for every cell V,
     i.e. c_norm * max_j h_j < delta with c_norm = 1 (max norm), sqrt(n) (Euclidean), n (L1), then
     every cell meeting the path lies in C_free, and these cells form a chain from the start's cell
     to the goal's cell. Hence the threshold N* = c_norm * max_j (b_j - a_j) / delta: for N > N*
@@ -60,8 +60,8 @@ def clearance_prediction(problem: Any) -> ClearancePrediction | None:
     meeting the ball B(gamma(t), rho) lies within rho + c_norm max_j h_j < delta of gamma(t), so
     the free cells cover a tube of radius rho around gamma; a tube is open and connected, so a
     planner moving between free cells (also through their shared faces, edges and corners) has a
-    path from start to goal. In one dimension with the absolute value this is the seed's statement
-    h < delta (where it snaps path samples to grid points; here cells are closed boxes, errata 3).
+    path from start to goal. In one dimension with the absolute value it reads h < delta (cells
+    here are closed boxes, not points snapped to a lattice).
 
     What it does NOT prove, and why the plots call it a prediction. The inner approximation does
     not label a cell by what is true of it but by what it can certify: a cell with centre c is

@@ -1,4 +1,4 @@
-"""Sample coverings with safety certificates (the seed's Section 4, corrected by ERRATA item 6).
+"""Sample coverings with safety certificates: certified balls around exactly evaluated samples.
 
 One exact distance query at a sample c gives the signed distance D_p of every pair p. Instead of
 thickening free samples by an arbitrary radius (which certifies nothing), a :class:`SampleCovering`

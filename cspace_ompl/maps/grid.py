@@ -3,8 +3,9 @@
 Cells. With the planning box [a, b] = prod_j [a_j, b_j] (``robot.lower``, ``robot.upper``) and
 h_j = (b_j - a_j) / N_j, cell k (an integer vector, 0 <= k_j < N_j) is the closed box
 ``V_k = prod_j [a_j + k_j h_j, a_j + (k_j + 1) h_j]``, centre ``a + (k + 1/2) h``, half-widths h / 2.
-These cells partition the box (they overlap only on shared faces); they are NOT the
-``linspace(a, b, N)`` samples of the seed lesson (ERRATA item 3). Cells are stored flattened in
+These cells partition the box (they overlap only on shared faces); a grid of ``linspace(a, b, N)``
+sample points would not (its "cells" around boundary samples reach outside the box and a centre
+sample certifies nothing about a neighbourhood without a bound). Cells are stored flattened in
 C order: flat index ``sum_j k_j * stride_j`` with ``stride_{n-1} = 1``.
 
 Certification. Each cell costs one distance query at its centre: :meth:`Certifier.certify_boxes`

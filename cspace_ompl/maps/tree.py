@@ -1,4 +1,4 @@
-"""Adaptive cell tree: certify coarse boxes, split the undecided ones (the seed's Problem 5).
+"""Adaptive cell tree: certify coarse boxes, split the undecided ones.
 
 A :class:`CellTree` starts from a coarse uniform grid of *root* boxes over the planning box
 (``initial_resolution`` cells per joint) and certifies every box with one exact distance query at

@@ -2,7 +2,7 @@
 
 * No continuous joint (the Panda, UR5 with limits, bounded planar arms): one
   ``RealVectorStateSpace(n)`` with the joint limits, which is what an OMPL user writes.
-* At least one continuous joint (the seed's 2R torus, Kinova Gen3): a ``CompoundStateSpace`` with
+* At least one continuous joint (the planar 2R arm's torus, Kinova Gen3): a ``CompoundStateSpace`` with
   one subspace per planning joint, in joint order, all of weight 1: ``SO2StateSpace`` for a
   continuous joint (OMPL interpolates the short way round and paths may cross +-pi) and a
   one-dimensional ``RealVectorStateSpace`` for a bounded one. Its metric is the sum of the per-joint
