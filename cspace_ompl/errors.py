@@ -13,8 +13,25 @@ class CSpaceError(Exception):
     """Base class of every error cspace_ompl raises on purpose."""
 
 
+#: Longest ``why`` [characters] a :class:`ConfigError` keeps; longer texts (a 2 MB value echoed
+#: back, a parser's report) are cut with an ellipsis.
+MAX_WHY = 300
+#: Longest ``path`` and ``field`` [characters] a :class:`ConfigError` keeps.
+MAX_WHERE = 200
+
+
+def one_line(text: object, limit: int) -> str:
+    """``text`` as one line (every run of whitespace, newlines included, becomes one space), cut
+    to at most ``limit`` characters with a trailing ellipsis."""
+    s = " ".join(str(text).split())
+    return s if len(s) <= limit else s[:limit - 1] + "\u2026"
+
+
 class ConfigError(CSpaceError):
     """A configuration file or value is wrong.
+
+    The message is ``<path>: <field>: <why>`` on one line, each part bounded in length (see
+    :func:`one_line`), so the CLI's ``error:`` line stays one readable line whatever was read.
 
     Args:
         path: The file (or "<argument>") the bad value came from.
@@ -23,9 +40,11 @@ class ConfigError(CSpaceError):
     """
 
     def __init__(self, path: str, field: str, why: str) -> None:
-        self.path, self.field, self.why = str(path), field, why
-        where = f"{self.path}: {field}" if field else self.path
-        super().__init__(f"{where}: {why}")
+        self.path = one_line(path, MAX_WHERE)
+        self.field = one_line(field, MAX_WHERE)
+        self.why = one_line(why, MAX_WHY)
+        where = f"{self.path}: {self.field}" if self.field else self.path
+        super().__init__(f"{where}: {self.why}")
 
 
 class UnknownRobot(CSpaceError):
@@ -57,3 +76,7 @@ class MapFileError(CSpaceError):
 
 class PlanningError(CSpaceError):
     """A planning request cannot be served (start or goal in collision, unknown planner, ...)."""
+
+
+class OpenMeshWarning(UserWarning):
+    """A mesh obstacle is open (not watertight): a thin shell with no inside."""

@@ -9,6 +9,8 @@ Two sources:
       joints: [joint1, joint2]          # optional planning joints
       fixed: {joint3: 0.0}              # optional values of the other joints [rad or m]
       self_collision: false             # optional
+      srdf: panda.srdf                  # optional SRDF (URDF / example-robot-data robots)
+      group: panda_arm                  # optional SRDF group: the planning joints
       start: [2.4, 0.3]                 # optional, one value per planning joint [rad or m]
       goal: [-0.7, -0.5]
       backend: planar                   # optional: coal | fcl | planar
@@ -30,8 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from .attached import fit_robot
 from .errors import ConfigError, ConfigurationError, UnknownRobot
-from .robot import Robot, _number, _positive, _read_yaml, load_robot
+from .fields import boolean, mapping, name_list, number, positive, read_yaml, sequence, string
+from .robot import Robot, load_robot
+from .robot_yaml import file_field, fixed_values
 from .scene import Scene, load_scene
 
 #: Exact distance backends a problem file may name.
@@ -44,8 +49,8 @@ MBM_DEFAULT_ROBOT = "panda_collision"
 #: limits; a value farther out is an error.
 MBM_CLIP_TOLERANCE = 1e-6
 
-_FIELDS = ("robot", "scene", "joints", "fixed", "self_collision", "start", "goal", "backend",
-           "clearance")
+_FIELDS = ("robot", "scene", "joints", "fixed", "self_collision", "srdf", "group", "start", "goal",
+           "backend", "clearance")
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,9 +104,7 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
         UnknownRobot: ``robot`` (the argument) names no robot.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(str(p), "", "file not found")
-    doc = _read_yaml(p)
+    doc = read_yaml(p)
     if "start_state" in doc or "goal_constraints" in doc:
         return load_mbm_problem(p, robot=robot or MBM_DEFAULT_ROBOT)
     src = str(p)
@@ -109,24 +112,21 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
     if unknown:
         raise ConfigError(src, str(unknown[0]), f"unknown field; valid: {', '.join(_FIELDS)}")
 
-    joints = doc.get("joints")
-    if joints is not None and (not isinstance(joints, list)
-                               or not all(isinstance(j, str) for j in joints)):
-        raise ConfigError(src, "joints", f"expected a list of joint names, got {joints!r}")
-    fixed = doc.get("fixed")
-    if fixed is not None:
-        if not isinstance(fixed, Mapping):
-            raise ConfigError(src, "fixed", "expected a mapping joint name -> value [rad or m]")
-        fixed = {str(k): _number(src, f"fixed.{k}", v) for k, v in fixed.items()}
+    joints = None if doc.get("joints") is None else list(name_list(src, "joints", doc["joints"], "a list of joint names"))
+    fixed = None if doc.get("fixed") is None else fixed_values(src, "fixed", doc["fixed"])
     self_collision = doc.get("self_collision")
-    if self_collision is not None and not isinstance(self_collision, bool):
-        raise ConfigError(src, "self_collision", f"expected true or false, got {self_collision!r}")
+    if self_collision is not None:
+        boolean(src, "self_collision", self_collision)
+    srdf = None if doc.get("srdf") is None else file_field(src, "srdf", doc["srdf"], p.parent)
+    group = None if doc.get("group") is None else string(src, "group", doc["group"])
+    if group is not None and joints is not None:
+        raise ConfigError(src, "group", "give either group or joints, not both")
     backend = doc.get("backend")
     if backend is not None and backend not in BACKENDS:
         raise ConfigError(src, "backend", f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
     clearance = doc.get("clearance")
     if clearance is not None:
-        clearance = _positive(src, "clearance", clearance)
+        clearance = positive(src, "clearance", clearance)
 
     rob: Robot | None = robot if isinstance(robot, Robot) else None
     if robot is not None:
@@ -140,14 +140,15 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
     try:
         if rob is None:
             rob = load_robot(spec, joints=joints, fixed=fixed, self_collision=self_collision,
-                             base_dir=base_dir)
+                             base_dir=base_dir, srdf=srdf, group=group)
     except UnknownRobot as exc:
         if robot is not None:
             raise
         raise ConfigError(src, "robot", str(exc)) from exc
     except ConfigError as exc:
         # Errors about the joint selection name the robot, not a file: point at the problem file.
-        if exc.field in ("joints", "fixed") and not Path(exc.path).is_file():
+        if exc.field in ("joints", "fixed", "group", "srdf", "self_collision") and \
+                not Path(exc.path).is_file():
             raise ConfigError(src, exc.field, exc.why) from exc
         raise
 
@@ -158,6 +159,7 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
     if not scene_path.is_absolute():
         scene_path = p.parent / scene_path
     scene = load_scene(scene_path)
+    rob = fit_robot(rob, scene)
 
     if backend == "planar":
         if rob.planar is None:
@@ -175,10 +177,8 @@ def _configuration(src: str, field: str, value: Any, robot: Robot) -> np.ndarray
     """A start or goal from the file, validated by the robot; errors name the file and field."""
     if value is None:
         return None
-    if not isinstance(value, list):
-        raise ConfigError(src, field, f"expected a list of {robot.n} numbers "
-                                      f"({', '.join(robot.joint_names)}), got {value!r}")
-    q = [_number(src, f"{field}[{k}]", v) for k, v in enumerate(value)]
+    sequence(src, field, value, f"a list of {robot.n} numbers ({', '.join(robot.joint_names)})")
+    q = [number(src, f"{field}[{k}]", v) for k, v in enumerate(value)]
     try:
         arr = robot.check_configuration(q, what=field)
     except ConfigurationError as exc:
@@ -211,26 +211,26 @@ def load_mbm_problem(request_path: str | Path, *,
     """
     p = Path(request_path)
     src = str(p)
-    if not p.is_file():
-        raise ConfigError(src, "", "file not found")
     m = re.fullmatch(r"request(\d+)(\.ya?ml)", p.name)
     if m is None:
         raise ConfigError(src, "", "expected a MotionBenchMaker file named requestNNNN.yaml "
                                    "(its scene is sceneNNNN.yaml beside it)")
-    doc = _read_yaml(p)
+    doc = read_yaml(p)
     rob = robot if isinstance(robot, Robot) else load_robot(robot)
     scene = load_scene(p.parent / f"scene{m.group(1)}{m.group(2)}")
+    rob = fit_robot(rob, scene)
 
     # Start: start_state.joint_state {name: [...], position: [...]}
     js = doc.get("start_state", {}) or {}
     js = js.get("joint_state") if isinstance(js, Mapping) else None
     if not isinstance(js, Mapping):
         raise ConfigError(src, "start_state.joint_state", "missing")
-    names, positions = js.get("name"), js.get("position")
-    if not isinstance(names, list) or not isinstance(positions, list) or len(names) != len(positions):
+    names = name_list(src, "start_state.joint_state.name", js.get("name"))
+    positions = sequence(src, "start_state.joint_state.position", js.get("position"))
+    if len(names) != len(positions):
         raise ConfigError(src, "start_state.joint_state",
                           "expected lists `name` and `position` of equal length")
-    start_by_name = {str(n): (k, v) for k, (n, v) in enumerate(zip(names, positions))}
+    start_by_name = {n: (k, v) for k, (n, v) in enumerate(zip(names, positions))}
     start = []
     for j in rob.planning_joints:
         if j.name not in start_by_name:
@@ -248,10 +248,13 @@ def load_mbm_problem(request_path: str | Path, *,
         raise ConfigError(src, "goal_constraints[0].joint_constraints", "missing")
     goal_by_name: dict[str, tuple[int, Any]] = {}
     for k, c in enumerate(jcs):
+        cpre = f"goal_constraints[0].joint_constraints[{k}]"
         if not isinstance(c, Mapping) or "joint_name" not in c or "position" not in c:
-            raise ConfigError(src, f"goal_constraints[0].joint_constraints[{k}]",
-                              "expected joint_name and position")
-        goal_by_name[str(c["joint_name"])] = (k, c["position"])
+            raise ConfigError(src, cpre, "expected joint_name and position")
+        jn = string(src, f"{cpre}.joint_name", c["joint_name"])
+        if jn in goal_by_name:
+            raise ConfigError(src, f"{cpre}.joint_name", f"joint {jn!r} is constrained twice")
+        goal_by_name[jn] = (k, c["position"])
     goal = []
     for j in rob.planning_joints:
         if j.name not in goal_by_name:
@@ -269,7 +272,7 @@ def load_mbm_problem(request_path: str | Path, *,
 
 def _mbm_value(src: str, field: str, v: Any, joint, robot: Robot) -> float:
     """One joint value of a request: wrapped (continuous), clipped within tolerance, or an error."""
-    x = _number(src, field, v)
+    x = number(src, field, v)
     if joint.wraps:
         return (x + math.pi) % (2 * math.pi) - math.pi
     if joint.lower - MBM_CLIP_TOLERANCE <= x <= joint.upper + MBM_CLIP_TOLERANCE:

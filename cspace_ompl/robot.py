@@ -15,18 +15,22 @@ at +-pi.
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .errors import ConfigError, ConfigurationError, UnknownRobot
+from .fields import boolean, name_list, parser_stderr, string
+from .robot_yaml import file_field, fixed_values, read_robot_yaml
+from .srdf import group_joint_ids, read_srdf
 
 import pinocchio as pin  # noqa: E402  (after our modules so import errors name us first)
-import coal  # noqa: E402
+
+log = logging.getLogger(__name__)
 
 REVOLUTE, CONTINUOUS, PRISMATIC = "revolute", "continuous", "prismatic"
 
@@ -119,7 +123,14 @@ class Robot:
             values; planning coordinates are overwritten by :meth:`to_pin`.
         self_pairs: Pairs of geometry indices checked for self-collision.
         planar: The analytic description for planar robots, else None.
-        source_hash: Content hash of what defined the robot (file bytes, name, options).
+        source_hash: Content hash of what defined the robot (file bytes, name, options; and the
+            attached objects of a robot fitted to a scene).
+        scene_key: Content hash of the scene whose attached objects and allowed-collision
+            matrix this robot carries (:func:`cspace_ompl.attached.fit_robot`), "" for none.
+        attached_ids: Per geometry, the MoveIt id of the attached object it belongs to ("" for
+            the robot's own geometries); empty when nothing is attached.
+        self_collision: Whether self-collision is checked (None: not recorded; then it is on
+            when ``self_pairs`` is not empty).
     """
 
     name: str
@@ -131,6 +142,9 @@ class Robot:
     planar: PlanarSpec | None
     source_hash: str
     _data: Any = field(default=None, repr=False)
+    scene_key: str = ""
+    attached_ids: tuple[str, ...] = ()
+    self_collision: bool | None = None
 
     # ------------------------------------------------------------------ planning joints
     @property
@@ -160,6 +174,19 @@ class Robot:
     @property
     def geometry_names(self) -> tuple[str, ...]:
         return tuple(g.name for g in self.geom_model.geometryObjects)
+
+    @property
+    def collision_names(self) -> tuple[str, ...]:
+        """Per geometry, the name an allowed-collision matrix knows it by: its link (the URDF
+        link, i.e. the Pinocchio frame it hangs from), or the id of its attached object."""
+        frames = self.model.frames
+        out = []
+        for k, g in enumerate(self.geom_model.geometryObjects):
+            aid = self.attached_ids[k] if k < len(self.attached_ids) else ""
+            # Geometries built in code may have no parent frame: their own name stands in.
+            out.append(aid or (frames[g.parentFrame].name if g.parentFrame < len(frames)
+                               else g.name))
+        return tuple(out)
 
     def content_hash(self) -> str:
         """Hash of the robot definition and the planning-joint selection (hex, 16 chars)."""
@@ -279,6 +306,8 @@ def load_robot(
     fixed: dict[str, float] | None = None,
     self_collision: bool | None = None,
     base_dir: str | Path | None = None,
+    srdf: str | Path | None = None,
+    group: str | None = None,
 ) -> Robot:
     """Load a robot from an example-robot-data name, a robot YAML, or a URDF path.
 
@@ -289,147 +318,143 @@ def load_robot(
             the Panda's fingers at 0.04 m).
         self_collision: Check self-collision (default: on for URDF robots, off for planar ones).
         base_dir: Directory that relative paths are resolved against.
+        srdf: An SRDF file for a URDF or example-robot-data robot (replacing the one shipped
+            with example-robot-data): its disabled collision pairs and groups.
+        group: An SRDF group whose one-DOF joints are the planning joints (instead of
+            ``joints``); see :mod:`cspace_ompl.srdf`.
+
+    Raises:
+        ConfigError: A missing or malformed file or argument (naming the file and field).
+        UnknownRobot: ``spec`` is neither a file nor an example-robot-data name.
     """
     text = str(spec)
     path = Path(text)
     if base_dir is not None and not path.is_absolute():
         path = Path(base_dir) / path
+    joints = None if joints is None else list(name_list("<argument>", "joints", joints, "a list of joint names"))
+    fixed = None if fixed is None else fixed_values("<argument>", "fixed", fixed)
+    if self_collision is not None:
+        boolean("<argument>", "self_collision", self_collision)
+    if group is not None:
+        string("<argument>", "group", group)
+        if joints is not None:
+            raise ConfigError("<argument>", "joints", "give either group or joints, not both")
+    srdf_path = None if srdf is None else file_field("<argument>", "srdf", str(srdf), Path.cwd())
     if text.endswith((".yaml", ".yml")):
-        if not path.is_file():
+        if not path.exists():
             raise ConfigError(str(path), "", "robot file not found")
-        return _load_robot_yaml(path, joints=joints, fixed=fixed, self_collision=self_collision)
+        return _load_robot_yaml(path, joints=joints, fixed=fixed, self_collision=self_collision,
+                                srdf=srdf_path, group=group)
     if text.endswith(".urdf"):
-        if not path.is_file():
+        if not path.exists():
             raise ConfigError(str(path), "", "URDF file not found")
-        model, gm = _build_urdf(path)
-        h = hashlib.sha256(path.read_bytes()).hexdigest()
-        return _finish(path.stem, model, gm, None, h, joints, fixed,
-                       True if self_collision is None else self_collision, None)
+        return _load_urdf(path, hashlib.sha256(_read_bytes(path)).hexdigest(), joints=joints,
+                          fixed=fixed, self_collision=self_collision, srdf=srdf_path, group=group)
     names = available_robot_names()
     if text not in names:
         raise UnknownRobot(text, names)
-    return _load_erd(text, joints=joints, fixed=fixed, self_collision=self_collision)
+    return _load_erd(text, joints=joints, fixed=fixed, self_collision=self_collision,
+                     srdf=srdf_path, group=group)
+
+
+def _read_bytes(path: Path) -> bytes:
+    if path.is_dir():
+        raise ConfigError(str(path), "", "is a directory, expected a file")
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from exc
 
 
 def _build_urdf(path: Path) -> tuple[Any, Any]:
     package_dirs = [str(p) for p in path.resolve().parents]
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-        gm = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION, package_dirs=package_dirs)
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with long messages
-        raise ConfigError(str(path), "", f"cannot load URDF ({str(exc).splitlines()[0]})") from exc
+    with parser_stderr() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+            gm = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION, package_dirs=package_dirs)
+            error = None
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with long messages
+            error = exc
+    if error is not None:
+        detail = next((ln for ln in said if ln.lower().startswith("error")), None)
+        detail = f"; {detail}" if detail else ""
+        raise ConfigError(str(path), "", f"cannot load URDF ({str(error).strip()}{detail})") from error
     return model, gm
 
 
-def _load_erd(name: str, *, joints, fixed, self_collision) -> Robot:
+def _load_urdf(path: Path, source_hash: str, *, joints, fixed, self_collision, srdf,
+               group) -> Robot:
+    model, gm = _build_urdf(path)
+    return _finish(path.stem, model, gm, None, source_hash, joints, fixed,
+                   True if self_collision is None else self_collision,
+                   None if srdf is None else str(srdf), group=group)
+
+
+def _load_erd(name: str, *, joints, fixed, self_collision, srdf=None, group=None) -> Robot:
     from example_robot_data import robots_loader
 
     loader = robots_loader.ROBOTS[name]
     if loader.free_flyer:
         raise ConfigError(name, "robot", "floating-base robots are not supported; use a fixed-base arm")
-    inst = loader()
+    try:
+        inst = loader()
+    except Exception as exc:  # a broken example-robot-data installation
+        raise ConfigError(name, "robot", f"example-robot-data cannot load it ({exc})") from exc
     model, gm = inst.robot.model, inst.robot.collision_model
-    srdf = getattr(inst, "srdf_path", None)
-    if not srdf and loader.srdf_filename:
+    shipped = getattr(inst, "srdf_path", None)
+    if not shipped and loader.srdf_filename:
         # Some loaders (PandaLoaderCollision) never set srdf_path: rebuild it from the parts.
         candidate = Path(inst.model_path) / loader.path / loader.srdf_subpath / loader.srdf_filename
-        srdf = str(candidate) if candidate.is_file() else None
+        shipped = str(candidate) if candidate.is_file() else None
     h = hashlib.sha256(Path(inst.df_path).read_bytes()).hexdigest()
     key = name.split("_")[0]
     if key in _ERD_DEFAULTS:
         d_joints, d_fixed = _ERD_DEFAULTS[key]
-        joints = list(d_joints) if joints is None else joints
+        joints = list(d_joints) if joints is None and group is None else joints
         fixed = {**d_fixed, **(fixed or {})}
     return _finish(name, model, gm, None, h, joints, fixed,
-                   True if self_collision is None else self_collision, srdf)
+                   True if self_collision is None else self_collision,
+                   shipped if srdf is None else str(srdf), group=group)
 
 
-def _load_robot_yaml(path: Path, *, joints, fixed, self_collision) -> Robot:
-    doc = _read_yaml(path)
-    kind = doc.get("type")
-    if kind == "planar_arm":
-        links = doc.get("links")
-        if not isinstance(links, list) or not links:
-            raise ConfigError(str(path), "links", "expected a non-empty list of link lengths [m]")
-        lengths = tuple(_positive(path, f"links[{i}]", v) for i, v in enumerate(links))
-        radius = _nonnegative(path, "radius", doc.get("radius", 0.0))
-        continuous = bool(doc.get("continuous", False))
-        limits = doc.get("limits")
-        if limits is not None and continuous:
-            raise ConfigError(str(path), "limits", "continuous joints have no limits")
-        model, gm = _build_planar_arm(path, lengths, radius, continuous, limits)
-        spec = PlanarSpec("arm", lengths, radius)
-    elif kind == "disk":
-        radius = _positive(path, "radius", doc.get("radius"))
-        bounds = doc.get("bounds")
-        if (not isinstance(bounds, list) or len(bounds) != 2
-                or not all(isinstance(b, list) and len(b) == 2 for b in bounds)):
-            raise ConfigError(str(path), "bounds", "expected [[xmin, xmax], [ymin, ymax]]")
-        b = [(_number(path, f"bounds[{i}][0]", lo), _number(path, f"bounds[{i}][1]", hi))
-             for i, (lo, hi) in enumerate(bounds)]
-        for i, (lo, hi) in enumerate(b):
-            if not lo < hi:
-                raise ConfigError(str(path), f"bounds[{i}]", "lower bound must be below upper bound")
-        model, gm = _build_disk(radius, b)
-        spec = PlanarSpec("disk", (), radius)
-    else:
-        raise ConfigError(str(path), "type", f"unknown robot type {kind!r}; valid: planar_arm, disk")
-    h = hashlib.sha256(path.read_bytes()).hexdigest()
-    sc = bool(doc.get("self_collision", False)) if self_collision is None else self_collision
-    return _finish(path.stem, model, gm, spec, h, joints, fixed, sc, None)
+def _load_robot_yaml(path: Path, *, joints, fixed, self_collision, srdf=None, group=None) -> Robot:
+    f = read_robot_yaml(path)
+    src = str(path)
+    if f.kind == "urdf":
+        if srdf is None and f.srdf is not None:
+            srdf = f.srdf
+        if group is None and joints is None:
+            group, joints = f.group, None if f.joints is None else list(f.joints)
+        fixed = {**(f.fixed or {}), **(fixed or {})} if (f.fixed or fixed) else None
+        sc = f.self_collision if self_collision is None else self_collision
+        return _load_urdf(f.urdf, f.source_hash, joints=joints, fixed=fixed, self_collision=sc,
+                          srdf=srdf, group=group)
+    for what, given in (("srdf", srdf), ("group", group)):
+        if given is not None:
+            raise ConfigError(src, what, f"a {f.kind} robot has no SRDF (srdf and group are for "
+                                         "URDF robots)")
+    spec = PlanarSpec("arm" if f.kind == "planar_arm" else "disk", f.links, f.radius)
+    sc = bool(f.self_collision) if self_collision is None else self_collision
+    return _finish(path.stem, f.model, f.geom_model, spec, f.source_hash, joints, fixed, sc, None)
 
 
-def _build_planar_arm(path, lengths, radius, continuous, limits) -> tuple[Any, Any]:
-    """A serial chain of revolute joints about z, link i a capsule (radius 0: a segment) along x."""
-    n = len(lengths)
-    if limits is None:
-        limits = [[-math.pi, math.pi]] * n
-    if not isinstance(limits, list) or len(limits) != n:
-        raise ConfigError(str(path), "limits", f"expected {n} pairs [lower, upper] [rad]")
-    model = pin.Model()
-    gm = pin.GeometryModel()
-    parent = 0
-    offset = 0.0
-    for i, length in enumerate(lengths):
-        jm = pin.JointModelRUBZ() if continuous else pin.JointModelRZ()
-        placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
-        jid = model.addJoint(parent, jm, placement, f"joint{i + 1}")
-        if not continuous:
-            lo, hi = (_number(path, f"limits[{i}][k]", v) for v in limits[i])
-            if not lo < hi:
-                raise ConfigError(str(path), f"limits[{i}]", "lower limit must be below upper limit")
-            model.lowerPositionLimit[model.idx_qs[jid]] = lo
-            model.upperPositionLimit[model.idx_qs[jid]] = hi
-        model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
-        # coal capsules lie along their local z axis: rotate z onto x, centre at mid-link.
-        rot = pin.utils.rotate("y", math.pi / 2)
-        gplace = pin.SE3(rot, np.array([length / 2, 0.0, 0.0]))
-        shape = coal.Capsule(radius, length)
-        gm.addGeometryObject(pin.GeometryObject(f"link{i + 1}", jid, gplace, shape))
-        parent, offset = jid, length
-    return model, gm
-
-
-def _build_disk(radius: float, bounds) -> tuple[Any, Any]:
-    """Two prismatic joints (x then y) carrying a sphere of the disk's radius in the z = 0 plane."""
-    model = pin.Model()
-    gm = pin.GeometryModel()
-    jx = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "x")
-    jy = model.addJoint(jx, pin.JointModelPY(), pin.SE3.Identity(), "y")
-    for jid, (lo, hi) in zip((jx, jy), bounds):
-        model.lowerPositionLimit[model.idx_qs[jid]] = lo
-        model.upperPositionLimit[model.idx_qs[jid]] = hi
-    model.appendBodyToJoint(jy, pin.Inertia.Random(), pin.SE3.Identity())
-    gm.addGeometryObject(pin.GeometryObject("disk", jy, pin.SE3.Identity(), coal.Sphere(radius)))
-    return model, gm
-
-
-def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision, srdf) -> Robot:
+def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision, srdf, *,
+            group: str | None = None) -> Robot:
+    """The :class:`Robot` of a built model: planning joints (``joints``, SRDF ``group`` or all
+    one-DOF joints), fixed values, and self-collision pairs (minus the SRDF's disabled ones)."""
     # Planning joints ----------------------------------------------------------------
     by_name = {model.names[i]: i for i in range(1, model.njoints)}
     one_dof = [i for i in range(1, model.njoints)
                if model.joints[i].shortname() in _KIND_BY_SHORTNAME]
-    if joints is None:
+    parsed = read_srdf(srdf) if srdf else None  # validates the file before Pinocchio reads it
+    if group is not None:
+        if parsed is None:
+            raise ConfigError(name, "group", f"group {group!r} needs an SRDF (srdf: ...)")
+        ids = group_joint_ids(parsed, group, model)
+        chosen = [i for i in ids if i in one_dof]
+        if not chosen:
+            raise ConfigError(parsed.path, "group", f"group {group!r} has no one-DOF joints")
+    elif joints is None:
         chosen = one_dof
     else:
         chosen = []
@@ -486,7 +511,8 @@ def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision,
     pairs: list[tuple[int, int]] = []
     if self_collision:
         pairs = _self_pairs(model, gm, pjs, srdf)
-    return Robot(name, model, gm, tuple(pjs), q_fixed, tuple(pairs), planar, source_hash)
+    return Robot(name, model, gm, tuple(pjs), q_fixed, tuple(pairs), planar, source_hash,
+                 self_collision=bool(self_collision))
 
 
 def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
@@ -500,7 +526,12 @@ def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
     work = pin.GeometryModel(gm) if hasattr(pin, "GeometryModel") else gm
     work.addAllCollisionPairs()
     if srdf:
-        pin.removeCollisionPairs(model, work, srdf)
+        with parser_stderr():
+            try:
+                pin.removeCollisionPairs(model, work, srdf)
+            except Exception as exc:  # a well-formed XML file Pinocchio still refuses
+                raise ConfigError(str(srdf), "disable_collisions",
+                                  f"Pinocchio cannot apply the SRDF ({exc})") from exc
     planning = {p.joint_id for p in pjs}
     out = []
     for cp in work.collisionPairs:
@@ -515,38 +546,3 @@ def _self_pairs(model, gm, pjs, srdf) -> list[tuple[int, int]]:
             continue
         out.append((min(a, b), max(a, b)))
     return sorted(set(out))
-
-
-# ====================================================================== YAML helpers
-def _read_yaml(path: Path) -> dict:
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(str(path), where, "malformed YAML") from exc
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot read file ({exc.strerror})") from exc
-    if not isinstance(doc, dict):
-        raise ConfigError(str(path), "", "expected a YAML mapping at the top level")
-    return doc
-
-
-def _number(path, field_name: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ConfigError(str(path), field_name, f"expected a finite number, got {v!r}")
-    return float(v)
-
-
-def _positive(path, field_name: str, v) -> float:
-    x = _number(path, field_name, v)
-    if x <= 0:
-        raise ConfigError(str(path), field_name, f"must be positive, got {x:g}")
-    return x
-
-
-def _nonnegative(path, field_name: str, v) -> float:
-    x = _number(path, field_name, v)
-    if x < 0:
-        raise ConfigError(str(path), field_name, f"must be non-negative, got {x:g}")
-    return x

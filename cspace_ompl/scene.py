@@ -1,30 +1,44 @@
-"""Scenes: the obstacles, read from our YAML or from a MoveIt PlanningScene YAML.
+"""Scenes: the obstacles, read from our YAML, a MoveIt PlanningScene YAML or a MoveIt ``.scene`` file.
 
 Every obstacle is stored in 3-D (metres, world frame). Planar scenes give 2-D coordinates; they
 are lifted to 3-D boxes/cylinders centred on the z = 0 plane with a large z extent
 (:data:`PLANAR_HALF_HEIGHT`), so that a 3-D collision library computes exactly the planar distance
-for robots moving in that plane.
+for robots moving in that plane. MoveIt input (:mod:`cspace_ompl.moveit`) adds meshes, half-spaces
+(MoveIt planes), an occupancy octree, objects attached to robot links and an allowed-collision
+matrix.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import ConfigError
-from .robot import _number, _positive, _read_yaml
+from .fields import (boolean, check_keys, number, positive, read_text, read_yaml, require,
+                     sequence, string, unit_quaternion, vector, parse_yaml)
+from .meshes import is_closed, load_mesh_file
+
+import pinocchio as pin  # noqa: E402
 
 #: Half-height [m] of the z extent given to obstacles of a 2-D scene. Chosen much larger than any
 #: planar workspace here, so the z faces never decide a distance or a penetration depth.
 PLANAR_HALF_HEIGHT = 10.0
 
 BOX, SPHERE, CYLINDER, CAPSULE, MESH = "box", "sphere", "cylinder", "capsule", "mesh"
+HALFSPACE, OCTREE = "halfspace", "octree"
 OBSTACLE_TYPES = (BOX, SPHERE, CYLINDER, CAPSULE, MESH)
+#: Every obstacle kind (our YAML offers :data:`OBSTACLE_TYPES`; MoveIt input adds the others).
+ALL_KINDS = OBSTACLE_TYPES + (HALFSPACE, OCTREE)
+
+Quat = tuple[float, float, float, float]
+Vec3 = tuple[float, float, float]
+_IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -33,20 +47,36 @@ class Obstacle:
 
     Attributes:
         name: Unique name inside the scene.
-        kind: One of :data:`OBSTACLE_TYPES`.
+        kind: One of :data:`ALL_KINDS`.
         size: box: full extents (x, y, z) [m]; sphere: (radius,); cylinder and capsule:
-            (radius, length) with the axis along the local z; mesh: scale (sx, sy, sz).
-        position: Centre (x, y, z) [m] in the world frame.
+            (radius, length) with the axis along the local z; mesh: scale (sx, sy, sz);
+            halfspace: (nx, ny, nz, d), the solid {x : n . x + d <= 0} in the local frame (n a
+            unit vector: MoveIt's plane a x + b y + c z + d = 0 with everything on the side its
+            normal points away from); octree: (resolution,) [m].
+        position: Centre (x, y, z) [m] in the world frame (the local frame's origin).
         quat: Orientation as a unit quaternion (x, y, z, w).
-        mesh_file: Absolute path of the mesh file (mesh only).
+        mesh_file: Absolute path of the mesh file (a mesh read from a file).
+        vertices: Vertices [m] of an inline mesh (local frame, scale applied), else None.
+        triangles: Vertex indices of an inline mesh's triangles, else None.
+        closed: For meshes: True when the mesh is closed and consistently oriented (it bounds a
+            solid), False for an open mesh (a thin shell, :mod:`cspace_ompl.meshes`); else None.
+        voxels: For octrees: the occupied leaves, (x, y, z, edge) [m] each, centres in the local
+            frame; else None.
+        group: The MoveIt object id the obstacle belongs to ("" when it is its own ``name``):
+            the name an allowed-collision matrix knows it by.
     """
 
     name: str
     kind: str
     size: tuple[float, ...]
-    position: tuple[float, float, float]
-    quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    position: Vec3
+    quat: Quat = _IDENTITY
     mesh_file: str | None = None
+    vertices: tuple[Vec3, ...] | None = None
+    triangles: tuple[tuple[int, int, int], ...] | None = None
+    closed: bool | None = None
+    voxels: tuple[tuple[float, float, float, float], ...] | None = None
+    group: str = ""
 
     def __post_init__(self) -> None:
         # Store a unit quaternion: a non-unit one would make the collision libraries shear the body.
@@ -59,37 +89,138 @@ class Obstacle:
     @property
     def convex(self) -> bool:
         """True when the obstacle is a convex solid (a backend can give its penetration depth)."""
-        return self.kind != MESH
+        return self.kind not in (MESH, OCTREE)
+
+    @property
+    def acm_name(self) -> str:
+        """The name an allowed-collision matrix uses for this obstacle."""
+        return self.group or self.name
+
+    def geometry_key(self) -> tuple:
+        """Everything that defines the obstacle's geometry besides a mesh file's bytes."""
+        key: tuple = (self.name, self.kind, self.size, self.position, self.quat)
+        if self.vertices is not None:
+            key += (self.vertices, self.triangles)
+        if self.voxels is not None:
+            key += (self.voxels,)
+        return key
+
+
+@dataclass(frozen=True)
+class AttachedObject:
+    """A MoveIt attached collision object: shapes rigidly fixed to a robot link.
+
+    Attributes:
+        id: The object's id (the name its geometries and an allowed-collision matrix use).
+        link: The robot link (URDF link / Pinocchio frame) it hangs from.
+        touch_links: Links allowed to touch it (exempt from self-collision with it, as is
+            ``link`` itself).
+        shapes: Its shapes as obstacles whose ``position`` / ``quat`` are relative to the link.
+        field: Where it was given (``robot_state.attached_collision_objects[0]``), for errors.
+    """
+
+    id: str
+    link: str
+    touch_links: tuple[str, ...]
+    shapes: tuple[Obstacle, ...]
+    field: str = ""
+
+
+@dataclass(frozen=True)
+class AllowedCollisions:
+    """A MoveIt allowed-collision matrix.
+
+    Attributes:
+        entries: (a, b, allowed) with a < b, one per pair the matrix names.
+        defaults: (name, allowed) of its default entries.
+    """
+
+    entries: tuple[tuple[str, str, bool], ...] = ()
+    defaults: tuple[tuple[str, bool], ...] = ()
+
+    def allows(self, a: str, b: str) -> bool:
+        """True when collisions between the bodies named a and b are allowed (MoveIt's rule: an
+        entry for the pair decides; else the default entries, both needed when both exist)."""
+        key = (a, b) if a < b else (b, a)
+        table = self._table()
+        if key in table:
+            return table[key]
+        d = dict(self.defaults)
+        given = [d[n] for n in (a, b) if n in d]
+        return bool(given) and all(given)
+
+    def _table(self) -> dict[tuple[str, str], bool]:
+        t = self.__dict__.get("_t")
+        if t is None:
+            t = {(a, b): v for a, b, v in self.entries}
+            object.__setattr__(self, "_t", t)
+        return t
+
+    def key_for(self, names: set[str]) -> tuple:
+        """The part of the matrix that concerns the bodies in ``names`` (for a content hash)."""
+        return (tuple(e for e in self.entries if e[0] in names or e[1] in names),
+                self.defaults)
 
 
 @dataclass(frozen=True)
 class Scene:
-    """A set of obstacles.
+    """A set of obstacles, and what a MoveIt scene adds for the robot.
 
     Attributes:
         obstacles: The obstacles, in file order.
         planar: True when the file gave 2-D coordinates.
         source: The file it was read from ("" when built in code).
+        attached: Objects attached to robot links (MoveIt ``robot_state.attached_collision_objects``);
+            a robot carries them after :func:`cspace_ompl.attached.fit_robot`.
+        acm: The allowed-collision matrix, or None.
     """
 
     obstacles: tuple[Obstacle, ...]
     planar: bool = False
     source: str = ""
+    attached: tuple[AttachedObject, ...] = ()
+    acm: AllowedCollisions | None = None
 
     def content_hash(self) -> str:
-        """Hash of the obstacle geometry (hex, 16 chars); the same scene always hashes the same."""
+        """Hash of the obstacle geometry (hex, 16 chars); the same scene always hashes the same.
+
+        Attached objects and the allowed-collision matrix's entries that name an obstacle or an
+        attached object enter the hash only when present, so scenes without them hash as they
+        always did; matrix entries between two robot links change the robot's self-collision
+        pairs instead, which the robot's own hash covers.
+        """
         h = hashlib.sha256()
         for o in self.obstacles:
-            h.update(repr((o.name, o.kind, o.size, o.position, o.quat)).encode())
-            if o.mesh_file:
-                with open(o.mesh_file, "rb") as f:
-                    h.update(hashlib.sha256(f.read()).digest())
+            _hash_obstacle(h, o)
+        if self.attached:
+            h.update(b"attached")
+            for a in self.attached:
+                h.update(repr((a.id, a.link, a.touch_links)).encode())
+                for o in a.shapes:
+                    _hash_obstacle(h, o)
+        if self.acm is not None:
+            names = {o.acm_name for o in self.obstacles} | {a.id for a in self.attached}
+            key = self.acm.key_for(names)
+            if key[0] or key[1]:
+                h.update(repr(("acm",) + key).encode())
         return h.hexdigest()[:16]
 
 
-# ====================================================================== rotations
-Quat = tuple[float, float, float, float]
-_IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
+def _hash_obstacle(h: Any, o: Obstacle) -> None:
+    h.update(repr(o.geometry_key()).encode())
+    if o.mesh_file:
+        with open(o.mesh_file, "rb") as f:
+            h.update(hashlib.sha256(f.read()).digest())
+
+
+# ====================================================================== rotations (Pinocchio)
+def _pin_quat(q: Quat) -> Any:
+    return pin.Quaternion(float(q[3]), float(q[0]), float(q[1]), float(q[2]))
+
+
+def _from_pin(q: Any) -> Quat:
+    x, y, z, w = (float(c) for c in q.coeffs())
+    return canonical((x, y, z, w))
 
 
 def quat_from_rpy(roll: float, pitch: float, yaw: float) -> Quat:
@@ -100,51 +231,52 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> Quat:
         pitch: Rotation about the fixed y axis [rad], applied second.
         yaw: Rotation about the fixed z axis [rad], applied last.
     """
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return _canonical((
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ))
+    q = pin.Quaternion(pin.rpy.rpyToMatrix(float(roll), float(pitch), float(yaw)))
+    q.normalize()
+    return _from_pin(q)
 
 
 def quat_multiply(a: Quat, b: Quat) -> Quat:
     """Hamilton product a * b of quaternions (x, y, z, w): the rotation b first, then a."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
+    x, y, z, w = (float(c) for c in (_pin_quat(a) * _pin_quat(b)).coeffs())
+    return (x, y, z, w)
 
 
-def quat_rotate(q: Quat, v: tuple[float, float, float]) -> tuple[float, float, float]:
+def quat_rotate(q: Quat, v: tuple[float, float, float]) -> Vec3:
     """The vector v rotated by the unit quaternion q (x, y, z, w)."""
-    x, y, z, _ = quat_multiply(quat_multiply(q, (v[0], v[1], v[2], 0.0)), (-q[0], -q[1], -q[2], q[3]))
+    x, y, z = (float(c) for c in _pin_quat(q).toRotationMatrix() @ np.asarray(v, dtype=np.float64))
     return (x, y, z)
 
 
-def _canonical(q: Quat) -> Quat:
-    """The same rotation with w >= 0, so equal rotations hash equally."""
-    return q if q[3] >= 0 else (-q[0], -q[1], -q[2], -q[3])
+def canonical(q: Quat) -> Quat:
+    """The same rotation with w >= 0 and no negative zeros, so equal rotations hash equally."""
+    if q[3] < 0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return (q[0] + 0.0, q[1] + 0.0, q[2] + 0.0, q[3] + 0.0)
+
+
+Pose = tuple[Vec3, Quat]
+IDENTITY_POSE: Pose = ((0.0, 0.0, 0.0), _IDENTITY)
+
+
+def compose(a: Pose, b: Pose) -> Pose:
+    """The pose a * b (b expressed in a's frame, returned in a's parent frame), as MoveIt
+    composes an object's ``pose`` with its shapes' poses."""
+    qa = _pin_quat(a[1])
+    t = np.asarray(a[0], dtype=np.float64) + qa.toRotationMatrix() @ np.asarray(b[0], np.float64)
+    q = qa * _pin_quat(b[1])
+    q.normalize()
+    return (float(t[0]), float(t[1]), float(t[2])), _from_pin(q)
 
 
 # ====================================================================== loading
 def load_scene(path: str | Path) -> Scene:
-    """Read a scene file: our obstacle YAML or a MoveIt ``PlanningScene`` YAML.
+    """Read a scene file: our obstacle YAML, a MoveIt ``PlanningScene`` YAML or a ``.scene`` file.
 
-    The format is detected from the content. A ``world: collision_objects:`` list (or a bare
-    top-level ``collision_objects:``) is a MoveIt scene, e.g. a MotionBenchMaker ``sceneNNNN.yaml``
-    (primitives only: box ``[x, y, z]``, sphere ``[radius]``, cylinder ``[height, radius]``;
-    meshes, planes and cones are refused; a primitive's pose is composed with its object's ``pose``;
-    obstacles are named ``<id>``, or ``<id>_<k>`` for an object of several primitives; robot state,
-    allowed-collision matrix and frame transforms are ignored). A top-level ``obstacles:`` list
-    is our format,
+    A file ending in ``.scene`` is MoveIt's scene text export (:func:`cspace_ompl.moveit.parse_scene_text`).
+    Otherwise the YAML format is detected from the content. A ``world:`` mapping (or a bare
+    top-level ``collision_objects:``) is a MoveIt scene (:func:`cspace_ompl.moveit.parse_planning_scene`),
+    e.g. a MotionBenchMaker ``sceneNNNN.yaml``. A top-level ``obstacles:`` list is our format,
     one mapping per obstacle with an optional ``name`` (default ``<type><index>``, unique) and a
     ``type`` (lengths [m], angles [rad]):
 
@@ -169,13 +301,15 @@ def load_scene(path: str | Path) -> Scene:
         The scene, every obstacle in 3-D; ``planar`` is True for a scene given in 2-D.
 
     Raises:
-        ConfigError: The file is missing, not YAML, in neither format, or a field is invalid; the
-            message names the file and the field (``obstacles[2].size``).
+        ConfigError: The file is missing, not UTF-8 text, not YAML, in neither format, or a field
+            is invalid; the message names the file and the field (``obstacles[2].size``).
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(str(p), "", "file not found")
-    doc = _read_yaml(p)
+    if p.suffix == ".scene":
+        from .moveit import parse_scene_text
+
+        return parse_scene_text(read_text(p), source=str(p), base_dir=p.parent)
+    doc = read_yaml(p)
     return parse_scene(doc, source=str(p), base_dir=p.parent)
 
 
@@ -194,39 +328,44 @@ def parse_scene(doc: Mapping[str, Any], *, source: str = "<scene>",
     if "obstacles" in doc:
         return _parse_ours(doc, source, base)
     if "world" in doc or "collision_objects" in doc:
-        return _parse_moveit(doc, source)
+        from .moveit import parse_planning_scene
+
+        return parse_planning_scene(doc, source, base)
     raise ConfigError(source, "", "not a scene: expected a top-level `obstacles:` list (cspace_ompl "
                                   "scene) or `world: collision_objects:` (MoveIt PlanningScene)")
 
 
+def mesh_from_file(src: str, field: str, name: str, path: Path, scale: Vec3, position: Vec3,
+                   quat: Quat, group: str = "") -> Obstacle:
+    """A mesh obstacle read from a file (loaded now, to tell closed from open: see
+    :func:`warn_if_open`)."""
+    V, F = load_mesh_file(src, field, path, scale)
+    o = Obstacle(name, MESH, scale, position, quat, str(path.resolve()), closed=is_closed(V, F),
+                 group=group)
+    warn_if_open(src, field, o)
+    return o
+
+
+def warn_if_open(src: str, field: str, o: Obstacle) -> None:
+    """Warn (:class:`~cspace_ompl.errors.OpenMeshWarning`) that an open mesh is a thin shell."""
+    if o.closed is False:
+        import warnings
+
+        from .errors import OpenMeshWarning
+
+        warnings.warn(f"{src}: {field}: mesh {o.name!r} is open (not watertight): it is a thin "
+                      "shell, a body inside it or passing through a hole touches nothing",
+                      OpenMeshWarning, stacklevel=4)
+
+
 # ---------------------------------------------------------------------- field readers
-def _vector(src: str, name: str, v: Any, lengths: tuple[int, ...]) -> tuple[float, ...]:
-    """A list of finite numbers whose length is one of ``lengths``."""
-    want = " or ".join(str(n) for n in lengths)
-    if not isinstance(v, (list, tuple)):
-        raise ConfigError(src, name, f"expected a list of {want} numbers, got {v!r}")
-    if len(v) not in lengths:
-        raise ConfigError(src, name, f"expected {want} numbers, got {len(v)}")
-    return tuple(_number(src, f"{name}[{k}]", x) for k, x in enumerate(v))
-
-
-def _point(v: tuple[float, ...]) -> tuple[float, float, float]:
+def point(v: tuple[float, ...]) -> Vec3:
     """A 3-D point from 3 coordinates, or a 2-D one lifted to z = 0."""
     return (v[0], v[1], v[2] if len(v) > 2 else 0.0)
 
 
-def _normalised(src: str, name: str, q: tuple[float, ...]) -> Quat:
-    norm = math.sqrt(sum(c * c for c in q))
-    if norm < 1e-9:
-        raise ConfigError(src, name, f"cannot normalise quaternion {list(q)} (norm {norm:.3g})")
-    x, y, z, w = (c / norm for c in q)
-    return _canonical((x, y, z, w))
-
-
 def _require(src: str, item: Mapping[str, Any], pre: str, key: str, kind: str, needs: str) -> Any:
-    if key not in item or item[key] is None:
-        raise ConfigError(src, f"{pre}.{key}", f"missing (a {kind} needs {needs})")
-    return item[key]
+    return require(src, item, pre, key, f"a {kind} needs {needs}")
 
 
 # ---------------------------------------------------------------------- our format
@@ -247,17 +386,17 @@ _FIELDS_2D = {
 
 def _parse_ours(doc: Mapping[str, Any], src: str, base: Path) -> Scene:
     """Our obstacle format (field reference in :func:`load_scene`)."""
-    extra = sorted(set(doc) - {"obstacles", "planar"})
+    extra = [k for k in doc if k not in ("obstacles", "planar")]
     if extra:
-        raise ConfigError(src, extra[0], "unknown top-level field; valid: obstacles, planar")
+        raise ConfigError(src, str(extra[0]), "unknown top-level field; valid: obstacles, planar")
     items = doc.get("obstacles")
     if items is None:
         items = []
     if not isinstance(items, list):
         raise ConfigError(src, "obstacles", "expected a list of obstacles")
     declared = doc.get("planar")
-    if declared is not None and not isinstance(declared, bool):
-        raise ConfigError(src, "planar", f"expected true or false, got {declared!r}")
+    if declared is not None:
+        boolean(src, "planar", declared)
     obstacles: list[Obstacle] = []
     dims: list[int] = []
     first_name: dict[str, int] = {}
@@ -304,7 +443,7 @@ def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
         dim_field = "position"
     raw = _require(src, item, pre, dim_field, kind,
                    "min and max" if dim_field != "position" else "a position")
-    dim = len(_vector(src, f"{pre}.{dim_field}", raw, (2, 3)))
+    dim = len(vector(src, f"{pre}.{dim_field}", raw, (2, 3)))
     if dim == 2 and kind not in _FIELDS_2D:
         raise ConfigError(src, f"{pre}.{dim_field}", f"a {kind} needs 3-D coordinates; planar "
                                                      f"scenes support {', '.join(_FIELDS_2D)}")
@@ -318,9 +457,9 @@ def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
                                                    f"name, type, {', '.join(valid)}")
     if kind == BOX:
         return _parse_box(src, pre, name, item, dim), dim, dim_field
-    position = _point(_vector(src, f"{pre}.position", item["position"], (dim,)))
+    position = point(vector(src, f"{pre}.position", item["position"], (dim,)))
     if kind == SPHERE or (kind == CYLINDER and dim == 2):
-        radius = _positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind,
+        radius = positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind,
                                                           "radius and position"))
         if dim == 2:  # a disk: a z-axis cylinder through the whole planar slab
             return (Obstacle(name, CYLINDER, (radius, 2 * PLANAR_HALF_HEIGHT), position),
@@ -329,8 +468,8 @@ def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
     quat = _orientation(src, pre, item, dim)
     if kind in (CYLINDER, CAPSULE):
         needs = "radius, length and position"
-        radius = _positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind, needs))
-        length = _positive(src, f"{pre}.length", _require(src, item, pre, "length", kind, needs))
+        radius = positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind, needs))
+        length = positive(src, f"{pre}.length", _require(src, item, pre, "length", kind, needs))
         return Obstacle(name, kind, (radius, length), position, quat), dim, dim_field
     # mesh
     file = _require(src, item, pre, "file", kind, "file and position")
@@ -343,13 +482,14 @@ def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
         raise ConfigError(src, f"{pre}.file", f"mesh file not found: {mesh_path}")
     scale_raw = item.get("scale", 1.0)
     if isinstance(scale_raw, (list, tuple)):
-        scale = _vector(src, f"{pre}.scale", scale_raw, (3,))
+        scale = vector(src, f"{pre}.scale", scale_raw, (3,))
         for k, s in enumerate(scale):
-            _positive(src, f"{pre}.scale[{k}]", s)
+            positive(src, f"{pre}.scale[{k}]", s)
     else:
-        s = _positive(src, f"{pre}.scale", scale_raw)
+        s = positive(src, f"{pre}.scale", scale_raw)
         scale = (s, s, s)
-    return Obstacle(name, MESH, scale, position, quat, str(mesh_path.resolve())), dim, dim_field
+    return (mesh_from_file(src, f"{pre}.file", name, mesh_path, scale, position, quat),
+            dim, dim_field)
 
 
 def _parse_box(src: str, pre: str, name: str, item: Mapping[str, Any], dim: int) -> Obstacle:
@@ -361,8 +501,8 @@ def _parse_box(src: str, pre: str, name: str, item: Mapping[str, Any], dim: int)
                                                        "either min and max, or size and position "
                                                        "(with an optional orientation)")
         needs = "min and max, or size and position"
-        lo = _vector(src, f"{pre}.min", _require(src, item, pre, "min", BOX, needs), (dim,))
-        hi = _vector(src, f"{pre}.max", _require(src, item, pre, "max", BOX, needs), (dim,))
+        lo = vector(src, f"{pre}.min", _require(src, item, pre, "min", BOX, needs), (dim,))
+        hi = vector(src, f"{pre}.max", _require(src, item, pre, "max", BOX, needs), (dim,))
         for k in range(dim):
             if not lo[k] < hi[k]:
                 raise ConfigError(src, f"{pre}.max", f"max must exceed min on every axis "
@@ -373,14 +513,14 @@ def _parse_box(src: str, pre: str, name: str, item: Mapping[str, Any], dim: int)
     else:
         needs = "size and position, or min and max"
         raw = _require(src, item, pre, "size", BOX, needs)
-        size = _vector(src, f"{pre}.size", raw, (dim,))
+        size = vector(src, f"{pre}.size", raw, (dim,))
         for k, s in enumerate(size):
-            _positive(src, f"{pre}.size[{k}]", s)
-        centre = _vector(src, f"{pre}.position", item["position"], (dim,))
+            positive(src, f"{pre}.size[{k}]", s)
+        centre = vector(src, f"{pre}.position", item["position"], (dim,))
         quat = _orientation(src, pre, item, dim)
     if dim == 2:
         size = (*size, 2 * PLANAR_HALF_HEIGHT)
-    return Obstacle(name, BOX, size, _point(centre), quat)
+    return Obstacle(name, BOX, size, point(centre), quat)
 
 
 def _orientation(src: str, pre: str, item: Mapping[str, Any], dim: int) -> Quat:
@@ -393,132 +533,11 @@ def _orientation(src: str, pre: str, item: Mapping[str, Any], dim: int) -> Quat:
         return _IDENTITY
     key = given[0]
     if key == "yaw":
-        return quat_from_rpy(0.0, 0.0, _number(src, f"{pre}.yaw", item["yaw"]))
+        return quat_from_rpy(0.0, 0.0, number(src, f"{pre}.yaw", item["yaw"]))
     if key == "rpy":
-        r, p, y = _vector(src, f"{pre}.rpy", item["rpy"], (3,))
+        r, p, y = vector(src, f"{pre}.rpy", item["rpy"], (3,))
         if dim == 2 and (r != 0.0 or p != 0.0):
             raise ConfigError(src, f"{pre}.rpy", "a planar scene allows rotation about z only "
                                                  "(roll and pitch must be 0; or give yaw)")
         return quat_from_rpy(r, p, y)
-    return _normalised(src, f"{pre}.quat", _vector(src, f"{pre}.quat", item["quat"], (4,)))
-
-
-# ---------------------------------------------------------------------- MoveIt PlanningScene
-#: MoveIt ``shape_msgs/SolidPrimitive`` type constants.
-_MOVEIT_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
-
-
-def _parse_moveit(doc: Mapping[str, Any], src: str) -> Scene:
-    """A MoveIt ``PlanningScene`` (YAML) -> its world collision objects as obstacles.
-
-    Only ``world.collision_objects`` is read; ``robot_state``, ``allowed_collision_matrix``,
-    ``fixed_frame_transforms`` and the like describe the robot, not obstacles. Each object's
-    ``header.frame_id`` is taken to be the world frame (the robot base), as in MotionBenchMaker.
-    ``SolidPrimitive`` conventions: box ``[x, y, z]`` full extents [m], sphere ``[radius]``,
-    cylinder ``[height, radius]`` along the local z. A primitive's pose is relative to the object's
-    ``pose`` when the object has one (world = object pose * primitive pose). An object with one
-    primitive is named by its ``id``; with several, ``<id>_<k>``.
-    """
-    if "world" in doc:
-        world, pre = doc["world"], "world"
-        if world is None:
-            world = {}
-        if not isinstance(world, Mapping):
-            raise ConfigError(src, "world", "expected a mapping with collision_objects")
-        pre += ".collision_objects"
-    else:
-        world, pre = doc, "collision_objects"
-    objects = world.get("collision_objects") or []
-    if not isinstance(objects, list):
-        raise ConfigError(src, pre, "expected a list of collision objects")
-    robot_state = doc.get("robot_state")
-    if isinstance(robot_state, Mapping) and robot_state.get("attached_collision_objects"):
-        warnings.warn(f"{src}: robot_state.attached_collision_objects are ignored", stacklevel=3)
-    obstacles: list[Obstacle] = []
-    seen: dict[str, int] = {}
-    for i, obj in enumerate(objects):
-        opre = f"{pre}[{i}]"
-        if not isinstance(obj, Mapping):
-            raise ConfigError(src, opre, "expected a collision object mapping")
-        oid = obj.get("id")
-        if not isinstance(oid, str) or not oid:
-            raise ConfigError(src, f"{opre}.id", f"expected a non-empty string id, got {oid!r}")
-        if oid in seen:
-            raise ConfigError(src, f"{opre}.id", f"duplicate id {oid!r} (also {pre}[{seen[oid]}])")
-        seen[oid] = i
-        for unsupported in ("meshes", "planes"):
-            if obj.get(unsupported):
-                raise ConfigError(src, f"{opre}.{unsupported}",
-                                  f"{unsupported} in MoveIt collision objects are not supported "
-                                  "(only primitives: box, sphere, cylinder)")
-        prims = obj.get("primitives") or []
-        poses = obj.get("primitive_poses") or []
-        if not isinstance(prims, list):
-            raise ConfigError(src, f"{opre}.primitives", "expected a list")
-        if not isinstance(poses, list) or len(poses) != len(prims):
-            raise ConfigError(src, f"{opre}.primitive_poses",
-                              f"expected one pose per primitive ({len(prims)})")
-        if "pose" in obj and obj["pose"] is not None:
-            base_pos, base_q = _moveit_pose(src, f"{opre}.pose", obj["pose"])
-        else:
-            base_pos, base_q = (0.0, 0.0, 0.0), _IDENTITY
-        for k, (prim, pose) in enumerate(zip(prims, poses)):
-            name = oid if len(prims) == 1 else f"{oid}_{k}"
-            kind, size = _moveit_primitive(src, f"{opre}.primitives[{k}]", prim)
-            pos, q = _moveit_pose(src, f"{opre}.primitive_poses[{k}]", pose)
-            off = quat_rotate(base_q, pos)
-            world_pos = (base_pos[0] + off[0], base_pos[1] + off[1], base_pos[2] + off[2])
-            world_q = _canonical(quat_multiply(base_q, q))
-            obstacles.append(Obstacle(name, kind, size, world_pos, world_q))
-    names = [o.name for o in obstacles]
-    if len(set(names)) != len(names):
-        dup = next(n for n in names if names.count(n) > 1)
-        raise ConfigError(src, pre, f"obstacle name {dup!r} arises twice (an id clashes with "
-                                    "<id>_<k> of a multi-primitive object)")
-    return Scene(tuple(obstacles), planar=False, source=src)
-
-
-def _moveit_primitive(src: str, pre: str, prim: Any) -> tuple[str, tuple[float, ...]]:
-    if not isinstance(prim, Mapping):
-        raise ConfigError(src, pre, "expected a primitive mapping with type and dimensions")
-    t = prim.get("type")
-    kind = _MOVEIT_TYPES.get(t) if isinstance(t, int) and not isinstance(t, bool) else (
-        t.lower() if isinstance(t, str) else None)
-    if kind == "cone":
-        raise ConfigError(src, f"{pre}.type", "cone primitives are not supported; valid: box, "
-                                              "sphere, cylinder")
-    if kind not in ("box", "sphere", "cylinder"):
-        raise ConfigError(src, f"{pre}.type", f"unknown primitive type {t!r}; valid: box, sphere, "
-                                              "cylinder")
-    n = {"box": 3, "sphere": 1, "cylinder": 2}[kind]
-    dims = _vector(src, f"{pre}.dimensions", prim.get("dimensions"), (n,))
-    for k, d in enumerate(dims):
-        _positive(src, f"{pre}.dimensions[{k}]", d)
-    if kind == "box":
-        return BOX, dims
-    if kind == "sphere":
-        return SPHERE, dims
-    height, radius = dims
-    return CYLINDER, (radius, height)
-
-
-def _moveit_pose(src: str, pre: str, pose: Any) -> tuple[tuple[float, float, float], Quat]:
-    """A geometry_msgs/Pose: position [x, y, z] or {x, y, z}; orientation [x, y, z, w] or {x, ...}."""
-    if not isinstance(pose, Mapping):
-        raise ConfigError(src, pre, "expected a pose mapping with position and orientation")
-    if pose.get("position") is None:
-        raise ConfigError(src, f"{pre}.position", "missing")
-    pos = _point(_xyz(src, f"{pre}.position", pose["position"], "xyz"))
-    if pose.get("orientation") is None:
-        return pos, _IDENTITY
-    q = _xyz(src, f"{pre}.orientation", pose["orientation"], "xyzw")
-    return pos, _normalised(src, f"{pre}.orientation", q)
-
-
-def _xyz(src: str, name: str, v: Any, keys: str) -> tuple[float, ...]:
-    if isinstance(v, Mapping):
-        missing = [k for k in keys if k not in v]
-        if missing:
-            raise ConfigError(src, f"{name}.{missing[0]}", "missing")
-        return tuple(_number(src, f"{name}.{k}", v[k]) for k in keys)
-    return _vector(src, name, v, (len(keys),))
+    return unit_quaternion(src, f"{pre}.quat", vector(src, f"{pre}.quat", item["quat"], (4,)))

@@ -5,7 +5,9 @@ collision pairs are exactly :func:`~cspace_ompl.distance.base.build_pairs`, in t
 ``geom_data.distanceResults[k]`` is pair k. coal's GJK/EPA run with tolerances of 1e-9 and
 ``enable_signed_distance``: for convex primitives a negative result is minus the penetration depth.
 For triangle meshes a negative result is not a depth (a mesh is a surface), which
-``Pair.depth_exact`` records.
+``Pair.depth_exact`` records. Half-spaces (MoveIt planes) and occupancy octrees are coal's
+``Halfspace`` and ``OcTree``; pairs an allowed-collision matrix allows are dropped and robots
+must carry the scene's attached objects (:mod:`.shapes`).
 
 Cylinders: coal 3.0.3's EPA over-states penetration depths involving a cylinder (checked against
 closed forms and the support-function bound of :mod:`.fcl_`): a sphere of radius 0.1 m centred at
@@ -40,7 +42,7 @@ import numpy as np
 from ..robot import Robot
 from ..scene import CYLINDER, Scene
 from .base import DistanceBackend
-from .shapes import coal_shape, obstacle_placement
+from .shapes import allowed_pairs, check_fitted, coal_shape, obstacle_placement
 
 import pinocchio as pin  # noqa: E402
 
@@ -66,7 +68,9 @@ class CoalBackend(DistanceBackend):
     tolerance = 1e-6
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
+        check_fitted(robot, scene)
         super().__init__(robot, scene)
+        self.pairs = allowed_pairs(self.pairs, robot, scene)
         gm = pin.GeometryModel(robot.geom_model)
         gm.removeAllCollisionPairs()
         geoms = robot.geom_model.geometryObjects

@@ -73,6 +73,21 @@ here as for coal) no iterative depth certifies OCCUPIED anyway, and ``Pair.depth
 that the negative number is fcl's depth estimate. ``FclBackend.clamped`` counts the pair
 evaluations where fcl's separation was not confirmed.
 
+Half-spaces (MoveIt planes; python-fcl 0.7 crashes in ``fcl.distance`` on ``Halfspace`` and
+``Plane``) are never asked of fcl. For a body A and the half-space B = {x : n . x + d <= 0} (unit
+n, world frame) the signed distance is, in closed form, ::
+
+    sd(A, B) = min_{a in A} (n . a + d) = d - h_A(-n)                                     (2)
+
+(a point a is at distance max(n . a + d, 0) from B; a convex A overlapping B must move by
+-(min n . a + d) along n to leave it, and no shorter translation does, since every translation t
+raises min n . a by at most |t|). For a mesh, h_A is its vertices' support function: the minimum
+of a linear function over triangles is attained at a vertex, so (2) is exact for the surface too
+(a negative value then only says "in collision"). Octrees (MoveIt's octomap) are python-fcl
+``OcTree`` s built from binary OctoMap data; their support points are the hull vertices of their
+occupied cells, so (1) bounds the distance to that hull (sound, and loose where the robot reaches
+into the hull: there fcl's separation is returned only up to ``T``, which certifies nothing).
+
 Cost (``scripts/bench_distance.py``, Panda ``panda_collision``, 197 pairs): python-fcl's own
 queries take ~0.8 ms per configuration from Python; the checks add ~0.6 ms per configuration in
 batches of hundreds, several ms for a single configuration (the pattern search is vectorised over
@@ -93,10 +108,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..octomap import encode_binary, voxels_to_leaves
 from ..robot import Robot
-from ..scene import BOX, CAPSULE, CYLINDER, MESH, SPHERE, Obstacle, Scene
+from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, MESH, OCTREE, SPHERE, Obstacle, Scene
 from .base import DistanceBackend
-from .shapes import coal_shape, quat_to_matrix
+from .shapes import allowed_pairs, check_fitted, coal_shape, quat_to_matrix
 
 import fcl  # noqa: E402
 import pinocchio as pin  # noqa: E402
@@ -123,8 +139,10 @@ class FclShape:
         ball: Radius of the ball term [m].
         disk: Radius of the disk term (in the local x-y plane) [m].
         axes: (3,) bool, the local axes that carry straight or flat features (candidate directions).
-        points: Vertices (k, 3) [m] of a mesh or convex polytope, else None.
+        points: Vertices (k, 3) [m] of a mesh or convex polytope, else None (an octree: the
+            vertices of the convex hull of its occupied cells).
         primitive: True for spheres, boxes, capsules and cylinders (fcl's depth was measured).
+        halfspace: (nx, ny, nz, d) of a half-space {x : n . x + d <= 0} (local frame), else None.
     """
 
     geometry: Any
@@ -134,6 +152,7 @@ class FclShape:
     axes: tuple[bool, bool, bool]
     points: np.ndarray | None
     primitive: bool
+    halfspace: tuple[float, float, float, float] | None = None
 
 
 def _sphere(r: float) -> FclShape:
@@ -221,7 +240,32 @@ def obstacle_fcl_shape(o: Obstacle) -> FclShape:
         return _cylinder(float(o.size[0]), float(o.size[1]))
     if o.kind == MESH:
         return fcl_shape(coal_shape(o), o.name)  # coal loads and scales the file
+    if o.kind == HALFSPACE:
+        n = np.asarray(o.size[:3], dtype=np.float64)
+        return FclShape(fcl.Halfspace(n, -float(o.size[3])), (0.0, 0.0, 0.0), 0.0, 0.0,
+                        (False, False, False), None, False, tuple(float(c) for c in o.size))
+    if o.kind == OCTREE:
+        return _octree(o)
     raise ConfigError("<scene>", o.name, f"unsupported obstacle type {o.kind!r}")
+
+
+def _octree(o: Obstacle) -> FclShape:
+    """python-fcl's OcTree (built from binary OctoMap data) of an octree obstacle; its support
+    points are the hull vertices of the occupied cells' corners (bound (1) then bounds the
+    distance to the cells' convex hull, a lower bound of the distance to the cells)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    res = float(o.size[0])
+    V = np.asarray(o.voxels, dtype=np.float64).reshape(-1, 4)
+    data = encode_binary(voxels_to_leaves(V, res))
+    tree = fcl.OcTree(res, data=[b - 256 if b > 127 else b for b in data])
+    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+    corners = (V[:, None, :3] + 0.5 * V[:, None, 3:4] * signs[None]).reshape(-1, 3)
+    try:
+        corners = corners[ConvexHull(corners).vertices]
+    except QhullError:  # flat or tiny sets: keep every corner (still a valid support)
+        corners = np.unique(corners, axis=0)
+    return _points_shape(tree, corners)
 
 
 #: Pattern-search iterations of :meth:`FclBackend._refine` (each halves or doubles the step).
@@ -249,7 +293,9 @@ class FclBackend(DistanceBackend):
     tolerance = TOLERANCE
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
+        check_fitted(robot, scene)
         super().__init__(robot, scene)
+        self.pairs = allowed_pairs(self.pairs, robot, scene)
         geoms = robot.geom_model.geometryObjects
         n_robot = len(geoms)
         shapes = [fcl_shape(g.geometry, g.name) for g in geoms]
@@ -277,7 +323,8 @@ class FclBackend(DistanceBackend):
             b = p.b if p.self_pair else n_robot + p.b
             body_a.append(p.a)
             body_b.append(b)
-            exact = p.depth_exact and shapes[p.a].primitive and shapes[b].primitive
+            exact = p.depth_exact and shapes[p.a].primitive and (
+                shapes[b].primitive or shapes[b].halfspace is not None)
             pairs.append(dataclasses.replace(p, depth_exact=exact) if exact != p.depth_exact else p)
         self.pairs = tuple(pairs)
         self._body_a = np.array(body_a, dtype=np.int64)
@@ -287,6 +334,12 @@ class FclBackend(DistanceBackend):
         self._pair_objects = [(self._objects[a], self._objects[b]) for a, b in zip(body_a, body_b)]
         self._contact_first = [not (shapes[a].primitive and shapes[b].primitive)
                                for a, b in zip(body_a, body_b)]
+        # Half-space pairs: closed form (2) of the module docstring, never asked of fcl.
+        hs = [k for k, b in enumerate(body_b) if shapes[b].halfspace is not None]
+        self._hs_pairs = np.array(hs, dtype=np.int64)
+        self._hs_mask = np.zeros(len(self.pairs), dtype=bool)
+        self._hs_mask[hs] = True
+        self._hs_local = np.array([shapes[body_b[k]].halfspace for k in hs]).reshape(-1, 4)
         self._unsigned = fcl.DistanceRequest(enable_nearest_points=True)
         self._signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
         self._geom_data = pin.GeometryData(robot.geom_model)
@@ -316,7 +369,13 @@ class FclBackend(DistanceBackend):
         """
         dist, unsigned, signed, exact = fcl.distance, self._unsigned, self._signed, self._exact
         collide, contact_first = fcl.collide, self._contact_first
+        hs = self._hs_mask
+        if self._hs_pairs.size:
+            vals[self._hs_pairs] = self._halfspace_values()
+            dirs[self._hs_pairs] = 0.0
         for k, (oa, ob) in enumerate(self._pair_objects):
+            if hs[k]:
+                continue
             if contact_first[k] and collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()):
                 vals[k] = -1.0  # a mesh in contact: "in collision", no depth
                 dirs[k] = 0.0
@@ -329,6 +388,15 @@ class FclBackend(DistanceBackend):
             vals[k] = d
             p1, p2 = res.nearest_points
             dirs[k] = 0.0 if p1 is None else p2 - p1
+
+    def _halfspace_values(self) -> np.ndarray:
+        """Closed form (2) for the half-space pairs at the current placement, (h,)."""
+        ga, gb = self._body_a[self._hs_pairs], self._body_b[self._hs_pairs]
+        Rb, tb = self._R[gb], self._t[gb]
+        n_w = np.einsum("kij,kj->ki", Rb, self._hs_local[:, :3])
+        d_w = self._hs_local[:, 3] - np.einsum("ki,ki->k", n_w, tb)
+        h = self._support(self._R[ga], self._t[ga], ga, n_w[:, None, :])
+        return d_w - h[:, 0, 1]
 
     # ------------------------------------------------------------------ bound (1)
     def _support(self, R: np.ndarray, t: np.ndarray, g: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -452,9 +520,10 @@ class FclBackend(DistanceBackend):
             R_all[k], t_all[k] = self._R, self._t
         vals, dirs = vals.reshape(-1), dirs.reshape(-1, 3)
         T = self.tolerance
-        out = np.minimum(vals, 0.0)  # in collision without a depth: "in collision" only
-        sep = vals > 0.0
-        pen = ~sep & np.tile(self._exact_mask, m)
+        hs = np.tile(self._hs_mask, m)  # closed form (2): exact already
+        out = np.where(hs, vals, np.minimum(vals, 0.0))  # else "in collision" only, no depth
+        sep = (vals > 0.0) & ~hs
+        pen = ~sep & ~hs & np.tile(self._exact_mask, m)
         todo = np.flatnonzero(sep | pen)
         lo = np.full(vals.shape, -np.inf)
         target = np.where(sep, vals - T, -np.inf)
