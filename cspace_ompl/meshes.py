@@ -35,8 +35,8 @@ def load_mesh_file(src: str, field: str, path: Path, scale: tuple[float, float, 
         except Exception as exc:  # coal raises a bare RuntimeError / ValueError from assimp
             error = exc
     if error is not None:
-        detail = " ".join(str(error).split()) or (said[0] if said else type(error).__name__)
-        raise ConfigError(src, field, f"cannot read mesh file {path} ({detail})") from error
+        raise ConfigError(src, field, f"cannot read mesh file {path} "
+                                      f"({_loader_reason(str(error), said)})") from error
     V = np.array(bvh.vertices(), dtype=np.float64).reshape(-1, 3)
     F = np.empty((bvh.num_tris, 3), dtype=np.int64)
     for i in range(bvh.num_tris):
@@ -45,6 +45,19 @@ def load_mesh_file(src: str, field: str, path: Path, scale: tuple[float, float, 
     if not len(F):
         raise ConfigError(src, field, f"mesh file {path} holds no triangles")
     return V, F
+
+
+def _loader_reason(text: str, said: list[str]) -> str:
+    """The loader's own reason: coal's report is "From file ... message: Could not load resource
+    X / <assimp's reason> / Hint: ..."; keep assimp's reason."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if any(ln.startswith("message:") for ln in lines):
+        k = next(i for i, ln in enumerate(lines) if ln.startswith("message:"))
+        rest = [ln for ln in lines[k + 1:] if not ln.startswith("Hint:")]
+        if rest:
+            return " ".join(rest)
+        return lines[k][len("message:"):].strip()
+    return " ".join(lines) or (said[0] if said else "unknown error")
 
 
 def check_mesh(src: str, field: str, V: np.ndarray, F: np.ndarray) -> None:

@@ -1,4 +1,4 @@
-"""MoveIt scenes as they come: ``PlanningScene`` messages in YAML and ``.scene`` text files.
+"""MoveIt scenes as they come: ``PlanningScene`` messages in YAML.
 
 ``PlanningScene`` (YAML, e.g. a MotionBenchMaker ``sceneNNNN.yaml``, or a bare
 ``PlanningSceneWorld`` with top-level ``collision_objects``):
@@ -35,11 +35,7 @@
   geometry); ``fixed_frame_transforms``, ``object_colors``, ``name``, ``robot_model_name`` and the
   robot state's joint values are not used.
 
-``.scene`` files (MoveIt's ``saveGeometryToStream``): a name line, then per object ``* <id>``,
-(newer format) the object pose, the shape count, per shape its type line (``box`` x y z,
-``sphere`` r, ``cylinder`` radius length, ``plane`` a b c d, ``mesh`` with the vertex and triangle
-counts, then one vertex or triangle per line), its pose (``x y z`` then ``qx qy qz qw``) and colour
-(ignored), then (newer format) the subframes (ignored); a line ``.`` ends the file.
+MoveIt's ``.scene`` text files are read by :mod:`cspace_ompl.scene_text`.
 """
 
 from __future__ import annotations
@@ -58,7 +54,7 @@ from .meshes import check_mesh, is_closed
 from .octomap import decode
 from .scene import (BOX, CYLINDER, HALFSPACE, IDENTITY_POSE, MESH, OCTREE, SPHERE,
                     AllowedCollisions, AttachedObject, Obstacle, Pose, Scene, canonical, compose,
-                    mesh_from_file, point, warn_if_open)
+                    finite, mesh_from_file, point, warn_if_open)
 
 #: MoveIt ``shape_msgs/SolidPrimitive`` type constants.
 _MOVEIT_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
@@ -77,7 +73,7 @@ _OBJECT_FIELDS = ("header", "pose", "id", "type", "primitives", "primitive_poses
 
 
 @dataclass
-class _Shape:
+class ShapeRecord:
     """One shape of an object, before naming: kind, size, pose in the object frame, extras."""
 
     kind: str
@@ -88,10 +84,10 @@ class _Shape:
 
 
 @dataclass
-class _Object:
+class ObjectRecord:
     id: str
     pose: Pose | None
-    shapes: list[_Shape]
+    shapes: list[ShapeRecord]
     field: str
 
 
@@ -113,12 +109,12 @@ def parse_planning_scene(doc: Mapping[str, Any], src: str, base: Path) -> Scene:
     opre = f"{pre}.collision_objects" if pre else "collision_objects"
     objects = world.get("collision_objects") or []
     sequence(src, opre, objects, "a list of collision objects")
-    live: dict[str, _Object] = {}
+    live: dict[str, ObjectRecord] = {}
     for i, obj in enumerate(objects):
         _apply(src, f"{opre}[{i}]", obj, live, base, diff)
     obstacles: list[Obstacle] = []
     for o in live.values():
-        obstacles.extend(_obstacles(src, o))
+        obstacles.extend(object_obstacles(src, o))
     if world.get("octomap") is not None:
         octo = _octomap(src, f"{pre}.octomap" if pre else "octomap", world["octomap"])
         if octo is not None:
@@ -157,7 +153,7 @@ def _operation(src: str, pre: str, obj: Mapping[str, Any]) -> int:
                                                "REMOVE (1), APPEND (2), MOVE (3)")
 
 
-def _apply(src: str, pre: str, obj: Any, live: dict[str, _Object], base: Path, diff: bool) -> None:
+def _apply(src: str, pre: str, obj: Any, live: dict[str, ObjectRecord], base: Path, diff: bool) -> None:
     """Apply one CollisionObject message to the objects seen so far (in file order)."""
     mapping(src, pre, obj, "a collision object mapping")
     check_keys(src, pre, obj, _OBJECT_FIELDS)
@@ -185,17 +181,17 @@ def _apply(src: str, pre: str, obj: Any, live: dict[str, _Object], base: Path, d
         if oid in live:
             raise ConfigError(src, f"{pre}.id", f"duplicate id {oid!r} (also {live[oid].field}); "
                                                 "use operation APPEND or MOVE to change it")
-        live[oid] = _Object(oid, pose, shapes, pre)
+        live[oid] = ObjectRecord(oid, pose, shapes, pre)
     elif oid in live:  # APPEND to an existing object: shapes relative to its pose
         live[oid].shapes.extend(shapes)
     else:
-        live[oid] = _Object(oid, pose, shapes, pre)
+        live[oid] = ObjectRecord(oid, pose, shapes, pre)
 
 
 def object_shapes(src: str, pre: str, obj: Mapping[str, Any], base: Path, *,
-                  planes: bool) -> list[_Shape]:
+                  planes: bool) -> list[ShapeRecord]:
     """The primitives, meshes and (if allowed) planes of a CollisionObject, poses unresolved."""
-    out: list[_Shape] = []
+    out: list[ShapeRecord] = []
     for key, pkey, reader in (("primitives", "primitive_poses", _primitive),
                               ("meshes", "mesh_poses", _mesh),
                               ("planes", "plane_poses", _plane)):
@@ -212,12 +208,12 @@ def object_shapes(src: str, pre: str, obj: Mapping[str, Any], base: Path, *,
         for k, (item, pose) in enumerate(zip(items, poses)):
             where = f"{pre}.{key}[{k}]"
             kind, size, extra = reader(src, where, item, base)
-            out.append(_Shape(kind, size, pose_field(src, f"{pre}.{pkey}[{k}]", pose), where,
+            out.append(ShapeRecord(kind, size, pose_field(src, f"{pre}.{pkey}[{k}]", pose), where,
                               extra))
     return out
 
 
-def _obstacles(src: str, o: _Object, *, canonical_zeros: bool = True) -> list[Obstacle]:
+def object_obstacles(src: str, o: ObjectRecord) -> list[Obstacle]:
     """An object's shapes as world obstacles (poses composed, names given)."""
     out = []
     for k, sh in enumerate(o.shapes):
@@ -233,10 +229,11 @@ def _obstacles(src: str, o: _Object, *, canonical_zeros: bool = True) -> list[Ob
     return out
 
 
-def _make(src: str, sh: _Shape, name: str, pos, q, group: str) -> Obstacle:
+def _make(src: str, sh: ShapeRecord, name: str, pos, q, group: str) -> Obstacle:
     if sh.kind == MESH and "file" in sh.extra:
-        return mesh_from_file(src, sh.where, name, sh.extra["file"], sh.size, pos, q, group)
-    o = Obstacle(name, sh.kind, sh.size, pos, q, group=group, **sh.extra)
+        return finite(src, sh.where, mesh_from_file(src, sh.where, name, sh.extra["file"],
+                                                    sh.size, pos, q, group))
+    o = finite(src, sh.where, Obstacle(name, sh.kind, sh.size, pos, q, group=group, **sh.extra))
     warn_if_open(src, sh.where, o)
     return o
 
@@ -390,8 +387,8 @@ def _octomap(src: str, pre: str, msg: Any) -> Obstacle | None:
         return None
     pos, q = (IDENTITY_POSE if msg.get("origin") is None
               else pose_field(src, f"{pre}.origin", msg["origin"]))
-    return Obstacle(OCTOMAP_NAME, OCTREE, (res,), pos, q,
-                    voxels=tuple(tuple(float(c) for c in v) for v in voxels))
+    return finite(src, pre, Obstacle(OCTOMAP_NAME, OCTREE, (res,), pos, q,
+                                     voxels=tuple(tuple(float(c) for c in v) for v in voxels)))
 
 
 def _octomap_bytes(src: str, pre: str, data: Any) -> bytes:
@@ -441,8 +438,8 @@ def _attached(src: str, state: Any, base: Path) -> tuple[AttachedObject, ...]:
         if any(a.id == oid for a in out):
             raise ConfigError(src, f"{opre}.id", f"duplicate attached object id {oid!r}")
         pose = None if obj.get("pose") is None else pose_field(src, f"{opre}.pose", obj["pose"])
-        record = _Object(oid, pose, object_shapes(src, opre, obj, base, planes=False), opre)
-        shapes = tuple(_obstacles(src, record))
+        record = ObjectRecord(oid, pose, object_shapes(src, opre, obj, base, planes=False), opre)
+        shapes = tuple(object_obstacles(src, record))
         out.append(AttachedObject(oid, link, touch, shapes, pre))
     return tuple(out)
 
@@ -483,146 +480,3 @@ def _acm(src: str, pre: str, m: Any) -> AllowedCollisions:
     defaults = tuple((n, boolean(src, f"{pre}.default_entry_values[{k}]", v))
                      for k, (n, v) in enumerate(zip(dnames, dvals)))
     return AllowedCollisions(tuple(sorted(entries)), tuple(sorted(defaults)))
-
-
-# ====================================================================== .scene text files
-class _Tokens:
-    """Whitespace-separated tokens of a ``.scene`` file with their line numbers; a line starting
-    with ``*`` is one token pair (marker, object id)."""
-
-    def __init__(self, src: str, lines: list[str]) -> None:
-        self.src = src
-        self.items: list[tuple[str, int]] = []
-        self.ids: dict[int, str] = {}
-        for n, line in enumerate(lines[1:], start=2):
-            s = line.strip()
-            if s.startswith("*") and (len(s) == 1 or s[1].isspace()):
-                self.ids[len(self.items)] = s[1:].strip()
-                self.items.append(("*", n))
-            else:
-                self.items.extend((t, n) for t in s.split())
-        self.pos = 0
-
-    def line(self) -> str:
-        n = self.items[min(self.pos, len(self.items) - 1)][1] if self.items else 1
-        return f"line {n}"
-
-    def next(self, what: str) -> str:
-        if self.pos >= len(self.items):
-            raise ConfigError(self.src, self.line(), f"file ends early, expected {what} (and a "
-                                                     "final line '.')")
-        tok = self.items[self.pos][0]
-        self.pos += 1
-        return tok
-
-    def number(self, what: str) -> float:
-        tok = self.next(what)
-        try:
-            v = float(tok)
-        except ValueError:
-            raise ConfigError(self.src, self._at(), f"expected {what}, got {tok!r}") from None
-        return number(self.src, self._at(), v)
-
-    def count(self, what: str) -> int:
-        tok = self.next(what)
-        if not tok.isdigit():
-            raise ConfigError(self.src, self._at(), f"expected {what} (a count), got {tok!r}")
-        return int(tok)
-
-    def _at(self) -> str:
-        return f"line {self.items[self.pos - 1][1]}"
-
-    def pose(self) -> Pose:
-        p = tuple(self.number("a position coordinate") for _ in range(3))
-        at = self._at()
-        q = tuple(self.number("a quaternion component (x y z w)") for _ in range(4))
-        return (p[0], p[1], p[2]), unit_quaternion(self.src, at, q)
-
-
-def parse_scene_text(text: str, *, source: str = "<scene>", base_dir: str | Path | None = None
-                     ) -> Scene:
-    """A MoveIt ``.scene`` file (module docstring) -> :class:`Scene`."""
-    src = source
-    lines = text.splitlines()
-    if not lines:
-        raise ConfigError(src, "", "empty file, expected a MoveIt .scene (a name line, objects, '.')")
-    tok = _Tokens(src, lines)
-    # MoveIt's rule: the line after the first object marker holds the object pose (new format,
-    # numbers separated by spaces) or the shape count (old format).
-    first = next((k for k, (t, _) in enumerate(tok.items) if t == "*"), None)
-    new_format = False
-    if first is not None and first + 1 < len(tok.items):
-        n = tok.items[first + 1][1]
-        new_format = " " in lines[n - 1].strip()
-    live: dict[str, _Object] = {}
-    while True:
-        marker = tok.next("'* <object id>' or '.'")
-        if marker == ".":
-            break
-        if marker != "*":
-            raise ConfigError(src, tok._at(), f"unknown marker {marker!r}; expected '* <object "
-                                              "id>' or '.'")
-        oid = tok.ids[tok.pos - 1]
-        pre = f"{tok._at()} (object {oid!r})"
-        if not oid:
-            raise ConfigError(src, tok._at(), "an object needs an id after '*'")
-        pose = tok.pose() if new_format else None
-        shapes = []
-        for k in range(tok.count("the number of shapes")):
-            shapes.append(_text_shape(tok, f"{pre} shape {k}"))
-        if new_format:
-            for _ in range(tok.count("the number of subframes")):
-                tok.next("a subframe name")
-                tok.pose()
-        if oid in live:
-            raise ConfigError(src, pre, f"object {oid!r} is given twice")
-        live[oid] = _Object(oid, pose, shapes, pre)
-    obstacles: list[Obstacle] = []
-    for o in live.values():
-        obstacles.extend(_obstacles(src, o))
-    names = [o.name for o in obstacles]
-    if len(set(names)) != len(names):
-        dup = next(n for n in names if names.count(n) > 1)
-        raise ConfigError(src, "", f"obstacle name {dup!r} arises twice")
-    return Scene(tuple(obstacles), planar=False, source=src)
-
-
-def _text_shape(tok: _Tokens, pre: str) -> _Shape:
-    src = tok.src
-    kind = tok.next("a shape type (box, sphere, cylinder, plane, mesh)")
-    where = tok._at()
-    if kind == "box":
-        size = tuple(positive(src, where, tok.number("a box size")) for _ in range(3))
-        shape = (BOX, size, {})
-    elif kind == "sphere":
-        shape = (SPHERE, (positive(src, where, tok.number("a sphere radius")),), {})
-    elif kind == "cylinder":
-        r = positive(src, where, tok.number("a cylinder radius"))
-        length = positive(src, where, tok.number("a cylinder length"))
-        shape = (CYLINDER, (r, length), {})
-    elif kind == "plane":
-        coef = [tok.number("a plane coefficient") for _ in range(4)]
-        shape = plane_shape(src, where, coef)
-    elif kind == "mesh":
-        nv, nt = tok.count("the vertex count"), tok.count("the triangle count")
-        if nv + nt > len(tok.items) - tok.pos:
-            raise ConfigError(src, where, f"a mesh of {nv} vertices and {nt} triangles, but the "
-                                          "file ends before them")
-        V = np.array([[tok.number("a vertex coordinate") for _ in range(3)] for _ in range(nv)],
-                     dtype=np.float64).reshape(-1, 3)
-        F = np.array([[tok.count("a vertex index") for _ in range(3)] for _ in range(nt)],
-                     dtype=np.int64).reshape(-1, 3)
-        check_mesh(src, where, V, F)
-        shape = (MESH, (1.0, 1.0, 1.0), {
-            "vertices": tuple(tuple(float(c) for c in v) for v in V),
-            "triangles": tuple(tuple(int(i) for i in t) for t in F), "closed": is_closed(V, F)})
-    elif kind == "cone":
-        raise ConfigError(src, where, "cone shapes are not supported; valid: box, sphere, "
-                                      "cylinder, plane, mesh")
-    else:
-        raise ConfigError(src, where, f"unknown shape type {kind!r}; valid: box, sphere, "
-                                      "cylinder, plane, mesh")
-    pose = tok.pose()
-    for _ in range(4):
-        tok.number("a colour component (r g b a)")
-    return _Shape(shape[0], shape[1], pose, f"{pre} ({where})", shape[2])

@@ -137,8 +137,9 @@ def leaves_to_voxels(leaves: list[tuple[int, int, int, int]], resolution: float)
     L = np.array(leaves, dtype=np.int64)
     cells = np.left_shift(1, TREE_DEPTH - L[:, 3])  # edge in leaf cells
     out = np.empty((len(L), 4))
-    out[:, :3] = (L[:, :3] - (1 << (TREE_DEPTH - 1)) + cells[:, None] / 2.0) * resolution
-    out[:, 3] = cells * resolution
+    with np.errstate(all="ignore"):  # an absurd resolution overflows: the caller checks
+        out[:, :3] = (L[:, :3] - (1 << (TREE_DEPTH - 1)) + cells[:, None] / 2.0) * resolution
+        out[:, 3] = cells * resolution
     return out
 
 

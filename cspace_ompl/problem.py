@@ -34,7 +34,7 @@ import numpy as np
 
 from .attached import fit_robot
 from .errors import ConfigError, ConfigurationError, UnknownRobot
-from .fields import boolean, mapping, name_list, number, positive, read_yaml, sequence, string
+from .fields import boolean, name_list, number, positive, read_yaml, sequence, string
 from .robot import Robot, load_robot
 from .robot_yaml import file_field, fixed_values
 from .scene import Scene, load_scene

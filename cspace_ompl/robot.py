@@ -15,7 +15,6 @@ at +-pi.
 from __future__ import annotations
 
 import hashlib
-import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +28,6 @@ from .robot_yaml import file_field, fixed_values, read_robot_yaml
 from .srdf import group_joint_ids, read_srdf
 
 import pinocchio as pin  # noqa: E402  (after our modules so import errors name us first)
-
-log = logging.getLogger(__name__)
 
 REVOLUTE, CONTINUOUS, PRISMATIC = "revolute", "continuous", "prismatic"
 
@@ -425,10 +422,18 @@ def _load_robot_yaml(path: Path, *, joints, fixed, self_collision, srdf=None, gr
             srdf = f.srdf
         if group is None and joints is None:
             group, joints = f.group, None if f.joints is None else list(f.joints)
+        own = {k for k, v in (("group", f.group), ("joints", f.joints), ("fixed", f.fixed))
+               if v is not None}
         fixed = {**(f.fixed or {}), **(fixed or {})} if (f.fixed or fixed) else None
         sc = f.self_collision if self_collision is None else self_collision
-        return _load_urdf(f.urdf, f.source_hash, joints=joints, fixed=fixed, self_collision=sc,
-                          srdf=srdf, group=group)
+        try:
+            return _load_urdf(f.urdf, f.source_hash, joints=joints, fixed=fixed,
+                              self_collision=sc, srdf=srdf, group=group)
+        except ConfigError as exc:
+            # The joint selection came from this file: name it, not the robot.
+            if exc.field in own and exc.path == f.urdf.stem:
+                raise ConfigError(src, exc.field, exc.why) from exc
+            raise
     for what, given in (("srdf", srdf), ("group", group)):
         if given is not None:
             raise ConfigError(src, what, f"a {f.kind} robot has no SRDF (srdf and group are for "
@@ -450,7 +455,7 @@ def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision,
     if group is not None:
         if parsed is None:
             raise ConfigError(name, "group", f"group {group!r} needs an SRDF (srdf: ...)")
-        ids = group_joint_ids(parsed, group, model)
+        ids = group_joint_ids(parsed, group, model, asked_in=name)
         chosen = [i for i in ids if i in one_dof]
         if not chosen:
             raise ConfigError(parsed.path, "group", f"group {group!r} has no one-DOF joints")

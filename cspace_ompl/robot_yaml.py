@@ -78,7 +78,7 @@ def read_robot_yaml(path: Path) -> RobotFile:
     src = str(path)
     doc = read_yaml(path)
     kind = doc.get("type")
-    if kind not in _FIELDS:
+    if not isinstance(kind, str) or kind not in _FIELDS:
         raise ConfigError(src, "type", f"{'missing' if kind is None else f'unknown robot type {kind!r}'}"
                                        f"; valid: {', '.join(ROBOT_TYPES)}")
     check_keys(src, "", doc, _FIELDS[kind])

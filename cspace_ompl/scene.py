@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigError
-from .fields import (boolean, check_keys, number, positive, read_text, read_yaml, require,
-                     sequence, string, unit_quaternion, vector, parse_yaml)
+from .errors import ConfigError, OpenMeshWarning
+from .fields import read_text, read_yaml
 from .meshes import is_closed, load_mesh_file
 
 import pinocchio as pin  # noqa: E402
@@ -263,7 +264,8 @@ def compose(a: Pose, b: Pose) -> Pose:
     """The pose a * b (b expressed in a's frame, returned in a's parent frame), as MoveIt
     composes an object's ``pose`` with its shapes' poses."""
     qa = _pin_quat(a[1])
-    t = np.asarray(a[0], dtype=np.float64) + qa.toRotationMatrix() @ np.asarray(b[0], np.float64)
+    with np.errstate(all="ignore"):  # huge inputs overflow to inf: the loaders refuse those
+        t = np.asarray(a[0], dtype=np.float64) + qa.toRotationMatrix() @ np.asarray(b[0], float)
     q = qa * _pin_quat(b[1])
     q.normalize()
     return (float(t[0]), float(t[1]), float(t[2])), _from_pin(q)
@@ -273,7 +275,7 @@ def compose(a: Pose, b: Pose) -> Pose:
 def load_scene(path: str | Path) -> Scene:
     """Read a scene file: our obstacle YAML, a MoveIt ``PlanningScene`` YAML or a ``.scene`` file.
 
-    A file ending in ``.scene`` is MoveIt's scene text export (:func:`cspace_ompl.moveit.parse_scene_text`).
+    A file ending in ``.scene`` is MoveIt's scene text export (:mod:`cspace_ompl.scene_text`).
     Otherwise the YAML format is detected from the content. A ``world:`` mapping (or a bare
     top-level ``collision_objects:``) is a MoveIt scene (:func:`cspace_ompl.moveit.parse_planning_scene`),
     e.g. a MotionBenchMaker ``sceneNNNN.yaml``. A top-level ``obstacles:`` list is our format,
@@ -306,7 +308,7 @@ def load_scene(path: str | Path) -> Scene:
     """
     p = Path(path)
     if p.suffix == ".scene":
-        from .moveit import parse_scene_text
+        from .scene_text import parse_scene_text
 
         return parse_scene_text(read_text(p), source=str(p), base_dir=p.parent)
     doc = read_yaml(p)
@@ -326,7 +328,9 @@ def parse_scene(doc: Mapping[str, Any], *, source: str = "<scene>",
     if not isinstance(doc, Mapping):
         raise ConfigError(source, "", "expected a YAML mapping at the top level")
     if "obstacles" in doc:
-        return _parse_ours(doc, source, base)
+        from .scene_yaml import parse_ours
+
+        return parse_ours(doc, source, base)
     if "world" in doc or "collision_objects" in doc:
         from .moveit import parse_planning_scene
 
@@ -346,198 +350,37 @@ def mesh_from_file(src: str, field: str, name: str, path: Path, scale: Vec3, pos
     return o
 
 
+def finite(src: str, field: str, o: Obstacle) -> Obstacle:
+    """``o``, after checking that its numbers stayed finite (a min/max box or a composed pose of
+    huge but finite numbers can overflow)."""
+    nums = [*o.size, *o.position]
+    if o.voxels is not None:
+        nums.extend(c for v in o.voxels for c in v)
+    if o.vertices is not None:
+        nums.extend(c for v in o.vertices for c in v)
+    if not all(math.isfinite(c) for c in nums):
+        raise ConfigError(src, field, f"obstacle {o.name!r}: its size or pose overflows (numbers "
+                                      "too large to combine)")
+    return o
+
+
 def warn_if_open(src: str, field: str, o: Obstacle) -> None:
     """Warn (:class:`~cspace_ompl.errors.OpenMeshWarning`) that an open mesh is a thin shell."""
     if o.closed is False:
-        import warnings
-
-        from .errors import OpenMeshWarning
-
         warnings.warn(f"{src}: {field}: mesh {o.name!r} is open (not watertight): it is a thin "
                       "shell, a body inside it or passing through a hole touches nothing",
-                      OpenMeshWarning, stacklevel=4)
+                      OpenMeshWarning, stacklevel=_caller_level())
 
 
-# ---------------------------------------------------------------------- field readers
+def _caller_level() -> int:
+    """``stacklevel`` that makes a warning point at the first frame outside cspace_ompl."""
+    package = str(Path(__file__).resolve().parent)
+    level, frame = 1, sys._getframe(1)  # warn_if_open, the caller of warnings.warn
+    while frame is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def point(v: tuple[float, ...]) -> Vec3:
     """A 3-D point from 3 coordinates, or a 2-D one lifted to z = 0."""
     return (v[0], v[1], v[2] if len(v) > 2 else 0.0)
-
-
-def _require(src: str, item: Mapping[str, Any], pre: str, key: str, kind: str, needs: str) -> Any:
-    return require(src, item, pre, key, f"a {kind} needs {needs}")
-
-
-# ---------------------------------------------------------------------- our format
-#: Fields accepted per obstacle type, in 3-D and in 2-D (name and type are always accepted).
-_FIELDS_3D = {
-    BOX: ("size", "position", "rpy", "quat", "min", "max"),
-    SPHERE: ("radius", "position"),
-    CYLINDER: ("radius", "length", "position", "rpy", "quat"),
-    CAPSULE: ("radius", "length", "position", "rpy", "quat"),
-    MESH: ("file", "scale", "position", "rpy", "quat"),
-}
-_FIELDS_2D = {
-    BOX: ("size", "position", "yaw", "rpy", "min", "max"),
-    SPHERE: ("radius", "position"),
-    CYLINDER: ("radius", "position"),
-}
-
-
-def _parse_ours(doc: Mapping[str, Any], src: str, base: Path) -> Scene:
-    """Our obstacle format (field reference in :func:`load_scene`)."""
-    extra = [k for k in doc if k not in ("obstacles", "planar")]
-    if extra:
-        raise ConfigError(src, str(extra[0]), "unknown top-level field; valid: obstacles, planar")
-    items = doc.get("obstacles")
-    if items is None:
-        items = []
-    if not isinstance(items, list):
-        raise ConfigError(src, "obstacles", "expected a list of obstacles")
-    declared = doc.get("planar")
-    if declared is not None:
-        boolean(src, "planar", declared)
-    obstacles: list[Obstacle] = []
-    dims: list[int] = []
-    first_name: dict[str, int] = {}
-    for i, item in enumerate(items):
-        pre = f"obstacles[{i}]"
-        if not isinstance(item, Mapping):
-            raise ConfigError(src, pre, "expected a mapping with at least `type`")
-        obstacle, dim, dim_field = _parse_obstacle(src, pre, i, item, base)
-        if dims and dim != dims[0]:
-            raise ConfigError(src, f"{pre}.{dim_field}",
-                              f"{dim}-D coordinates in a scene whose obstacles[0] is {dims[0]}-D "
-                              "(a scene is either planar or 3-D)")
-        dims.append(dim)
-        if obstacle.name in first_name:
-            raise ConfigError(src, f"{pre}.name", f"duplicate name {obstacle.name!r} "
-                                                  f"(also obstacles[{first_name[obstacle.name]}])")
-        first_name[obstacle.name] = i
-        obstacles.append(obstacle)
-    planar = bool(dims) and dims[0] == 2
-    if declared is not None:
-        if dims and declared != planar:
-            raise ConfigError(src, "planar", f"says {str(declared).lower()} but the obstacles "
-                                             f"have {dims[0]}-D coordinates")
-        planar = declared
-    return Scene(tuple(obstacles), planar=planar, source=src)
-
-
-def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
-                    base: Path) -> tuple[Obstacle, int, str]:
-    """One obstacle of our format -> (obstacle in 3-D, 2 or 3, the field that set the dimension)."""
-    kind = item.get("type")
-    if kind is None:
-        raise ConfigError(src, f"{pre}.type", f"missing; valid: {', '.join(OBSTACLE_TYPES)}")
-    if kind not in OBSTACLE_TYPES:
-        raise ConfigError(src, f"{pre}.type", f"unknown obstacle type {kind!r}; valid: "
-                                              f"{', '.join(OBSTACLE_TYPES)}")
-    name = item.get("name", f"{kind}{i}")
-    if not isinstance(name, str) or not name:
-        raise ConfigError(src, f"{pre}.name", f"expected a non-empty string, got {name!r}")
-    # Dimension: from the box corners, else from the position.
-    if kind == BOX and ("min" in item or "max" in item):
-        dim_field = "min" if "min" in item else "max"
-    else:
-        dim_field = "position"
-    raw = _require(src, item, pre, dim_field, kind,
-                   "min and max" if dim_field != "position" else "a position")
-    dim = len(vector(src, f"{pre}.{dim_field}", raw, (2, 3)))
-    if dim == 2 and kind not in _FIELDS_2D:
-        raise ConfigError(src, f"{pre}.{dim_field}", f"a {kind} needs 3-D coordinates; planar "
-                                                     f"scenes support {', '.join(_FIELDS_2D)}")
-    valid = (_FIELDS_2D if dim == 2 else _FIELDS_3D)[kind]
-    for key in item:
-        if key not in ("name", "type") and key not in valid:
-            hint = ""
-            if key in ("rpy", "quat", "yaw") and kind in (SPHERE,) + ((CYLINDER,) if dim == 2 else ()):
-                hint = " (its orientation does not matter)"
-            raise ConfigError(src, f"{pre}.{key}", f"not a field of a {dim}-D {kind}{hint}; valid: "
-                                                   f"name, type, {', '.join(valid)}")
-    if kind == BOX:
-        return _parse_box(src, pre, name, item, dim), dim, dim_field
-    position = point(vector(src, f"{pre}.position", item["position"], (dim,)))
-    if kind == SPHERE or (kind == CYLINDER and dim == 2):
-        radius = positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind,
-                                                          "radius and position"))
-        if dim == 2:  # a disk: a z-axis cylinder through the whole planar slab
-            return (Obstacle(name, CYLINDER, (radius, 2 * PLANAR_HALF_HEIGHT), position),
-                    dim, dim_field)
-        return Obstacle(name, SPHERE, (radius,), position), dim, dim_field
-    quat = _orientation(src, pre, item, dim)
-    if kind in (CYLINDER, CAPSULE):
-        needs = "radius, length and position"
-        radius = positive(src, f"{pre}.radius", _require(src, item, pre, "radius", kind, needs))
-        length = positive(src, f"{pre}.length", _require(src, item, pre, "length", kind, needs))
-        return Obstacle(name, kind, (radius, length), position, quat), dim, dim_field
-    # mesh
-    file = _require(src, item, pre, "file", kind, "file and position")
-    if not isinstance(file, str) or not file:
-        raise ConfigError(src, f"{pre}.file", f"expected a file path, got {file!r}")
-    mesh_path = Path(file)
-    if not mesh_path.is_absolute():
-        mesh_path = base / mesh_path
-    if not mesh_path.is_file():
-        raise ConfigError(src, f"{pre}.file", f"mesh file not found: {mesh_path}")
-    scale_raw = item.get("scale", 1.0)
-    if isinstance(scale_raw, (list, tuple)):
-        scale = vector(src, f"{pre}.scale", scale_raw, (3,))
-        for k, s in enumerate(scale):
-            positive(src, f"{pre}.scale[{k}]", s)
-    else:
-        s = positive(src, f"{pre}.scale", scale_raw)
-        scale = (s, s, s)
-    return (mesh_from_file(src, f"{pre}.file", name, mesh_path, scale, position, quat),
-            dim, dim_field)
-
-
-def _parse_box(src: str, pre: str, name: str, item: Mapping[str, Any], dim: int) -> Obstacle:
-    corners = "min" in item or "max" in item
-    if corners:
-        for key in ("size", "position", "rpy", "quat", "yaw"):
-            if key in item:
-                raise ConfigError(src, f"{pre}.{key}", "a box given by min/max is axis-aligned; give "
-                                                       "either min and max, or size and position "
-                                                       "(with an optional orientation)")
-        needs = "min and max, or size and position"
-        lo = vector(src, f"{pre}.min", _require(src, item, pre, "min", BOX, needs), (dim,))
-        hi = vector(src, f"{pre}.max", _require(src, item, pre, "max", BOX, needs), (dim,))
-        for k in range(dim):
-            if not lo[k] < hi[k]:
-                raise ConfigError(src, f"{pre}.max", f"max must exceed min on every axis "
-                                                     f"(axis {'xyz'[k]}: {hi[k]:g} <= {lo[k]:g})")
-        size = tuple(h - l for l, h in zip(lo, hi))
-        centre = tuple((l + h) / 2 for l, h in zip(lo, hi))
-        quat = _IDENTITY
-    else:
-        needs = "size and position, or min and max"
-        raw = _require(src, item, pre, "size", BOX, needs)
-        size = vector(src, f"{pre}.size", raw, (dim,))
-        for k, s in enumerate(size):
-            positive(src, f"{pre}.size[{k}]", s)
-        centre = vector(src, f"{pre}.position", item["position"], (dim,))
-        quat = _orientation(src, pre, item, dim)
-    if dim == 2:
-        size = (*size, 2 * PLANAR_HALF_HEIGHT)
-    return Obstacle(name, BOX, size, point(centre), quat)
-
-
-def _orientation(src: str, pre: str, item: Mapping[str, Any], dim: int) -> Quat:
-    """``rpy`` / ``quat`` (3-D) or ``yaw`` / ``rpy`` with roll = pitch = 0 (2-D); identity if absent."""
-    given = [k for k in ("rpy", "quat", "yaw") if k in item]
-    if len(given) > 1:
-        raise ConfigError(src, f"{pre}.{given[1]}", f"give one orientation, not both {given[0]} "
-                                                    f"and {given[1]}")
-    if not given:
-        return _IDENTITY
-    key = given[0]
-    if key == "yaw":
-        return quat_from_rpy(0.0, 0.0, number(src, f"{pre}.yaw", item["yaw"]))
-    if key == "rpy":
-        r, p, y = vector(src, f"{pre}.rpy", item["rpy"], (3,))
-        if dim == 2 and (r != 0.0 or p != 0.0):
-            raise ConfigError(src, f"{pre}.rpy", "a planar scene allows rotation about z only "
-                                                 "(roll and pitch must be 0; or give yaw)")
-        return quat_from_rpy(r, p, y)
-    return unit_quaternion(src, f"{pre}.quat", vector(src, f"{pre}.quat", item["quat"], (4,)))

@@ -104,8 +104,14 @@ def _group(src: str, where: str, el: ET.Element) -> Group:
     return Group(name, tuple(chains), tuple(joints), tuple(links), tuple(subs))
 
 
-def group_joint_ids(srdf: Srdf, name: str, model: Any) -> list[int]:
+def group_joint_ids(srdf: Srdf, name: str, model: Any, asked_in: str = "") -> list[int]:
     """Pinocchio joint ids of SRDF group ``name`` (module docstring), sorted, each once.
+
+    Args:
+        srdf: The parsed SRDF.
+        name: The group.
+        model: The Pinocchio model the SRDF describes.
+        asked_in: Where the group was asked for (an unknown group is an error there).
 
     Raises:
         ConfigError: Unknown group (listing the defined ones), a link or joint the model lacks,
@@ -113,7 +119,8 @@ def group_joint_ids(srdf: Srdf, name: str, model: Any) -> list[int]:
     """
     if name not in srdf.groups:
         valid = ", ".join(srdf.groups) or "(none defined)"
-        raise ConfigError(srdf.path, "group", f"no group {name!r} in the SRDF; valid: {valid}")
+        raise ConfigError(asked_in or srdf.path, "group",
+                          f"no group {name!r} in {srdf.path}; valid: {valid}")
     ids: set[int] = set()
     _collect(srdf, name, model, ids, ())
     return sorted(ids)

@@ -541,3 +541,17 @@ def test_robot_keyword_overrides_the_file(tmp_path):
 def test_problem_without_start_and_goal(tmp_path):
     p = load_problem(_problem(tmp_path, _R2 + "scene: s2.yaml\n"))
     assert p.start is None and p.goal is None and p.backend is None and p.clearance is None
+
+
+def test_problem_with_srdf_and_group(tmp_path):
+    data = Path(__file__).parent / "data" / "urdf"
+    (tmp_path / "s.yaml").write_text("obstacles: [{type: sphere, radius: 0.05, position: [0.5, 0.5, 0.9]}]\n")
+    (tmp_path / "p.yaml").write_text(f"robot: {data / 'arm3.urdf'}\nscene: s.yaml\n"
+                                     f"srdf: {data / 'arm3.srdf'}\ngroup: wrist\nstart: [0.1]\n")
+    p = load_problem(tmp_path / "p.yaml")
+    assert p.robot.joint_names == ("j3",) and p.start.tolist() == [0.1]
+    (tmp_path / "q.yaml").write_text(f"robot: {data / 'arm3.urdf'}\nscene: s.yaml\n"
+                                     f"srdf: {data / 'arm3.srdf'}\ngroup: elbow\n")
+    with pytest.raises(ConfigError) as ei:
+        load_problem(tmp_path / "q.yaml")
+    assert ei.value.path == str(tmp_path / "q.yaml") and ei.value.field == "group"

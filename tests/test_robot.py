@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,3 +101,63 @@ def test_urdf_path_loads():
     path = robots_loader.ROBOTS["ur5"]().df_path
     r = load_robot(path)
     assert r.n == 6 and len(r.geom_model.geometryObjects) > 0
+
+
+# ---------------------------------------------------------------------------- URDF + SRDF
+URDF_DIR = Path(__file__).parent / "data" / "urdf"
+
+
+def test_srdf_groups_pick_the_planning_joints():
+    urdf, srdf = URDF_DIR / "arm3.urdf", URDF_DIR / "arm3.srdf"
+    want = {"arm": ("j1", "j2", "j3"),            # chain base_link -> tool (a fixed joint)
+            "shoulder": ("j1", "j2"),             # joints
+            "wrist": ("j3",),                     # the joint carrying link3; tool_joint is fixed
+            "shoulder_and_wrist": ("j1", "j2", "j3")}  # subgroups
+    for group, joints in want.items():
+        assert load_robot(urdf, srdf=srdf, group=group).joint_names == joints
+
+
+def test_srdf_disabled_pairs_are_dropped():
+    urdf, srdf = URDF_DIR / "arm3.urdf", URDF_DIR / "arm3.srdf"
+    plain, with_srdf = load_robot(urdf), load_robot(urdf, srdf=srdf)
+    names = plain.geometry_names
+    pairs = lambda r: {(names[a], names[b]) for a, b in r.self_pairs}  # noqa: E731
+    assert ("link1_0", "link3_0") in pairs(plain)
+    assert pairs(with_srdf) == pairs(plain) - {("link1_0", "link3_0")}
+    assert plain.content_hash() != with_srdf.content_hash()
+
+
+def test_robot_yaml_of_type_urdf():
+    r = load_robot(URDF_DIR / "arm3.yaml")
+    assert r.joint_names == ("j1", "j2") and r.name == "arm3"
+    j3 = r.model.idx_qs[r.model.getJointId("j3")]
+    assert r.q_fixed[j3] == 0.5
+    # arguments override the file
+    assert load_robot(URDF_DIR / "arm3.yaml", joints=["j3"]).joint_names == ("j3",)
+
+
+def test_example_robot_data_group_from_its_shipped_srdf():
+    assert load_robot("panda_collision", group="arm").joint_names == tuple(
+        f"panda_joint{i}" for i in range(1, 8))
+
+
+def test_srdf_group_errors(tmp_path):
+    urdf, srdf = URDF_DIR / "arm3.urdf", URDF_DIR / "arm3.srdf"
+    with pytest.raises(ConfigError, match="no group 'elbow'.*valid: arm, shoulder, wrist"):
+        load_robot(urdf, srdf=srdf, group="elbow")
+    with pytest.raises(ConfigError, match="either group or joints"):
+        load_robot(urdf, srdf=srdf, group="arm", joints=["j1"])
+    with pytest.raises(ConfigError, match="needs an SRDF"):
+        load_robot(urdf, group="arm")
+    bad = tmp_path / "bad.srdf"
+    bad.write_text("<robot><group name='g'><chain base_link='link3' tip_link='link1'/></group>"
+                   "<group name='loop'><group name='loop'/></group>"
+                   "<group name='ghost'><link name='nowhere'/></group></robot>")
+    with pytest.raises(ConfigError, match="'link3' is not above link 'link1'"):
+        load_robot(urdf, srdf=bad, group="g")
+    with pytest.raises(ConfigError, match="subgroup cycle"):
+        load_robot(urdf, srdf=bad, group="loop")
+    with pytest.raises(ConfigError, match="unknown link 'nowhere'"):
+        load_robot(urdf, srdf=bad, group="ghost")
+    with pytest.raises(ConfigError, match="a planar_arm robot has no SRDF"):
+        load_robot("configs/robots/planar_2r.yaml", group="arm")

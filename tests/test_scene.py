@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from cspace_ompl.errors import ConfigError
+from cspace_ompl.errors import ConfigError, OpenMeshWarning
 from cspace_ompl.scene import (
     BOX, CAPSULE, CYLINDER, MESH, PLANAR_HALF_HEIGHT, SPHERE, Obstacle, Scene, load_scene,
     parse_scene, quat_from_rpy, quat_multiply, quat_rotate,
@@ -72,7 +72,9 @@ obstacles:
   - {type: mesh, file: meshes/tri.obj, scale: 2, position: [0, 0, 0]}
   - {name: m2, type: mesh, file: meshes/tri.obj, scale: [1, 2, 3], position: [0, 0, 0], quat: [0, 0, 0, 1]}
 """)
-    s = load_scene(p)
+    with pytest.warns(OpenMeshWarning, match="is open") as caught:
+        s = load_scene(p)
+    assert len(caught) == 2 and caught[0].filename == __file__  # points at the caller
     assert isinstance(s, Scene) and not s.planar and s.source == str(p)
     assert [o.name for o in s.obstacles] == ["table", "box1", "box2", "sphere3", "cylinder4",
                                              "capsule5", "mesh6", "m2"]
@@ -88,6 +90,7 @@ obstacles:
     assert cap.kind == CAPSULE and cap.size == (0.02, 0.3)
     assert mesh.kind == MESH and mesh.size == (2.0, 2.0, 2.0) and not mesh.convex
     assert Path(mesh.mesh_file).is_absolute() and Path(mesh.mesh_file).is_file()
+    assert mesh.closed is False and m2.closed is False  # one triangle: an open shell
     assert m2.size == (1.0, 2.0, 3.0)
     assert all(o.convex for o in s.obstacles[:6])
 
