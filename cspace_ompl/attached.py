@@ -74,8 +74,8 @@ def fit_robot(robot: Robot, scene: Scene) -> Robot:
                                   f"attached shape {o.name!r} has the name of a robot geometry")
             taken.add(o.name)
             h.update(repr(o.geometry_key()).encode())
-            go = pin.GeometryObject(o.name, frame.parentJoint, frame.placement * obstacle_placement(o),
-                                    coal_shape(o))
+            placement = frame.placement * obstacle_placement(o)
+            go = pin.GeometryObject(o.name, frame.parentJoint, placement, coal_shape(o))
             go.parentFrame = frame_id
             gm.addGeometryObject(go)
             ids.append(a.id)

@@ -6,6 +6,7 @@ else) raises a :class:`CSpaceError` subclass. The CLI prints ``error: <message>`
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 
 
@@ -14,8 +15,9 @@ class CSpaceError(Exception):
 
 
 #: Longest ``why`` [characters] a :class:`ConfigError` keeps; longer texts (a 2 MB value echoed
-#: back, a parser's report) are cut with an ellipsis.
-MAX_WHY = 300
+#: back, a parser's report) are cut with an ellipsis. Long enough for a list of valid names
+#: (example-robot-data's 72 robots take some 840 characters).
+MAX_WHY = 1000
 #: Longest ``path`` and ``field`` [characters] a :class:`ConfigError` keeps.
 MAX_WHERE = 200
 
@@ -52,9 +54,11 @@ class UnknownRobot(CSpaceError):
 
     def __init__(self, name: str, available: Iterable[str]) -> None:
         self.name, self.available = name, sorted(available)
+        close = difflib.get_close_matches(one_line(name, 100), self.available, n=3)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
         super().__init__(
-            f"unknown robot {name!r}; valid names: {', '.join(self.available)} "
-            "(or a path to a robot YAML or URDF file)"
+            f"unknown robot {one_line(repr(name), MAX_WHERE)}{hint}; valid names: "
+            f"{', '.join(self.available)} (or a path to a robot YAML or URDF file)"
         )
 
 

@@ -263,6 +263,7 @@ def unit_quaternion(src: Any, name: str, q: tuple[float, ...]) -> Quat:
         raise ConfigError(str(src), name, f"quaternion {list(q)} is too large (its norm overflows)")
     norm = math.sqrt(sq)
     if norm < 1e-9:
-        raise ConfigError(str(src), name, f"cannot normalise quaternion {list(q)} (norm {norm:.3g})")
+        raise ConfigError(str(src), name, f"cannot normalise quaternion {list(q)} "
+                                          f"(norm {norm:.3g})")
     x, y, z, w = (c / norm for c in q)
     return (x, y, z, w) if w >= 0 else (-x, -y, -z, -w)

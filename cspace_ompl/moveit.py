@@ -54,7 +54,7 @@ from .meshes import check_mesh, is_closed
 from .octomap import decode
 from .scene import (BOX, CYLINDER, HALFSPACE, IDENTITY_POSE, MESH, OCTREE, SPHERE,
                     AllowedCollisions, AttachedObject, Obstacle, Pose, Scene, canonical, compose,
-                    finite, mesh_from_file, point, warn_if_open)
+                    finite, mesh_from_file, mesh_scale, point, warn_if_open)
 
 #: MoveIt ``shape_msgs/SolidPrimitive`` type constants.
 _MOVEIT_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
@@ -153,7 +153,8 @@ def _operation(src: str, pre: str, obj: Mapping[str, Any]) -> int:
                                                "REMOVE (1), APPEND (2), MOVE (3)")
 
 
-def _apply(src: str, pre: str, obj: Any, live: dict[str, ObjectRecord], base: Path, diff: bool) -> None:
+def _apply(src: str, pre: str, obj: Any, live: dict[str, ObjectRecord], base: Path,
+           diff: bool) -> None:
     """Apply one CollisionObject message to the objects seen so far (in file order)."""
     mapping(src, pre, obj, "a collision object mapping")
     check_keys(src, pre, obj, _OBJECT_FIELDS)
@@ -208,8 +209,8 @@ def object_shapes(src: str, pre: str, obj: Mapping[str, Any], base: Path, *,
         for k, (item, pose) in enumerate(zip(items, poses)):
             where = f"{pre}.{key}[{k}]"
             kind, size, extra = reader(src, where, item, base)
-            out.append(ShapeRecord(kind, size, pose_field(src, f"{pre}.{pkey}[{k}]", pose), where,
-                              extra))
+            shape_pose = pose_field(src, f"{pre}.{pkey}[{k}]", pose)
+            out.append(ShapeRecord(kind, size, shape_pose, where, extra))
     return out
 
 
@@ -268,15 +269,7 @@ def _mesh(src: str, pre: str, mesh: Any, base: Path) -> tuple[str, tuple[float, 
     if "file" in mesh:
         check_keys(src, pre, mesh, ("file", "scale"))
         path = resolve_resource(src, f"{pre}.file", mesh["file"], base)
-        raw = mesh.get("scale", 1.0)
-        if isinstance(raw, (list, tuple)):
-            scale = vector(src, f"{pre}.scale", raw, (3,))
-            for k, s in enumerate(scale):
-                positive(src, f"{pre}.scale[{k}]", s)
-        else:
-            s = positive(src, f"{pre}.scale", raw)
-            scale = (s, s, s)
-        return MESH, scale, {"file": path}
+        return MESH, mesh_scale(src, f"{pre}.scale", mesh.get("scale", 1.0)), {"file": path}
     check_keys(src, pre, mesh, ("vertices", "triangles"))
     verts = sequence(src, f"{pre}.vertices", mesh.get("vertices"), "a list of vertices {x, y, z}")
     tris = sequence(src, f"{pre}.triangles", mesh.get("triangles"),
@@ -417,7 +410,7 @@ def _attached(src: str, state: Any, base: Path) -> tuple[AttachedObject, ...]:
     out: list[AttachedObject] = []
     for i, item in enumerate(items):
         pre = f"robot_state.attached_collision_objects[{i}]"
-        mapping(src, pre, item, "an AttachedCollisionObject mapping {link_name, object, touch_links}")
+        mapping(src, pre, item, "an AttachedCollisionObject mapping {link_name, object, ...}")
         check_keys(src, pre, item, ("link_name", "object", "touch_links", "detach_posture",
                                     "weight"))
         link = string(src, f"{pre}.link_name", item.get("link_name"))

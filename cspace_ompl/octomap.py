@@ -58,8 +58,9 @@ def decode(src: str, field: str, data: bytes, resolution: float, *, binary: bool
         keys = _decode_binary(src, field, data)
     else:
         if tree_id not in _FULL_VALUE_BYTES:
+            valid = ", ".join(_FULL_VALUE_BYTES)
             raise ConfigError(src, field, f"octomap id {tree_id!r} is not supported for full "
-                                          f"(non-binary) data; valid: {', '.join(_FULL_VALUE_BYTES)}")
+                                          f"(non-binary) data; valid: {valid}")
         keys = _decode_full(src, field, data, _FULL_VALUE_BYTES[tree_id])
     return leaves_to_voxels(keys, resolution)
 

@@ -112,7 +112,9 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
     if unknown:
         raise ConfigError(src, str(unknown[0]), f"unknown field; valid: {', '.join(_FIELDS)}")
 
-    joints = None if doc.get("joints") is None else list(name_list(src, "joints", doc["joints"], "a list of joint names"))
+    joints = doc.get("joints")
+    if joints is not None:
+        joints = list(name_list(src, "joints", joints, "a list of joint names"))
     fixed = None if doc.get("fixed") is None else fixed_values(src, "fixed", doc["fixed"])
     self_collision = doc.get("self_collision")
     if self_collision is not None:

@@ -328,7 +328,8 @@ def load_robot(
     path = Path(text)
     if base_dir is not None and not path.is_absolute():
         path = Path(base_dir) / path
-    joints = None if joints is None else list(name_list("<argument>", "joints", joints, "a list of joint names"))
+    if joints is not None:
+        joints = list(name_list("<argument>", "joints", joints, "a list of joint names"))
     fixed = None if fixed is None else fixed_values("<argument>", "fixed", fixed)
     if self_collision is not None:
         boolean("<argument>", "self_collision", self_collision)
@@ -375,7 +376,8 @@ def _build_urdf(path: Path) -> tuple[Any, Any]:
     if error is not None:
         detail = next((ln for ln in said if ln.lower().startswith("error")), None)
         detail = f"; {detail}" if detail else ""
-        raise ConfigError(str(path), "", f"cannot load URDF ({str(error).strip()}{detail})") from error
+        reason = f"{str(error).strip()}{detail}"
+        raise ConfigError(str(path), "", f"cannot load URDF ({reason})") from error
     return model, gm
 
 

@@ -79,8 +79,8 @@ def read_robot_yaml(path: Path) -> RobotFile:
     doc = read_yaml(path)
     kind = doc.get("type")
     if not isinstance(kind, str) or kind not in _FIELDS:
-        raise ConfigError(src, "type", f"{'missing' if kind is None else f'unknown robot type {kind!r}'}"
-                                       f"; valid: {', '.join(ROBOT_TYPES)}")
+        what = "missing" if kind is None else f"unknown robot type {kind!r}"
+        raise ConfigError(src, "type", f"{what}; valid: {', '.join(ROBOT_TYPES)}")
     check_keys(src, "", doc, _FIELDS[kind])
     h = hashlib.sha256(path.read_bytes())
     sc = doc.get("self_collision")
@@ -88,9 +88,12 @@ def read_robot_yaml(path: Path) -> RobotFile:
     if kind == "urdf":
         urdf = file_field(src, "urdf", doc.get("urdf"), path.parent)
         h.update(urdf.read_bytes())
-        srdf = None if doc.get("srdf") is None else file_field(src, "srdf", doc["srdf"], path.parent)
+        srdf = doc.get("srdf")
+        srdf = None if srdf is None else file_field(src, "srdf", srdf, path.parent)
         group = None if doc.get("group") is None else string(src, "group", doc["group"])
-        joints = None if doc.get("joints") is None else name_list(src, "joints", doc["joints"], "a list of joint names")
+        joints = doc.get("joints")
+        joints = None if joints is None else name_list(src, "joints", joints,
+                                                       "a list of joint names")
         if group is not None and joints is not None:
             raise ConfigError(src, "joints", "give either group or joints, not both")
         fixed = None if doc.get("fixed") is None else fixed_values(src, "fixed", doc["fixed"])

@@ -1,4 +1,4 @@
-"""Scenes: the obstacles, read from our YAML, a MoveIt PlanningScene YAML or a MoveIt ``.scene`` file.
+"""Scenes: the obstacles, from our YAML, a MoveIt PlanningScene YAML or a MoveIt ``.scene`` file.
 
 Every obstacle is stored in 3-D (metres, world frame). Planar scenes give 2-D coordinates; they
 are lifted to 3-D boxes/cylinders centred on the z = 0 plane with a large z extent
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError, OpenMeshWarning
-from .fields import read_text, read_yaml
+from .fields import positive, read_text, read_yaml, vector
 from .meshes import is_closed, load_mesh_file
 
 import pinocchio as pin  # noqa: E402
@@ -171,8 +171,9 @@ class Scene:
         obstacles: The obstacles, in file order.
         planar: True when the file gave 2-D coordinates.
         source: The file it was read from ("" when built in code).
-        attached: Objects attached to robot links (MoveIt ``robot_state.attached_collision_objects``);
-            a robot carries them after :func:`cspace_ompl.attached.fit_robot`.
+        attached: Objects attached to robot links (MoveIt's
+            ``robot_state.attached_collision_objects``); a robot carries them after
+            :func:`cspace_ompl.attached.fit_robot`.
         acm: The allowed-collision matrix, or None.
     """
 
@@ -277,10 +278,11 @@ def load_scene(path: str | Path) -> Scene:
 
     A file ending in ``.scene`` is MoveIt's scene text export (:mod:`cspace_ompl.scene_text`).
     Otherwise the YAML format is detected from the content. A ``world:`` mapping (or a bare
-    top-level ``collision_objects:``) is a MoveIt scene (:func:`cspace_ompl.moveit.parse_planning_scene`),
-    e.g. a MotionBenchMaker ``sceneNNNN.yaml``. A top-level ``obstacles:`` list is our format,
-    one mapping per obstacle with an optional ``name`` (default ``<type><index>``, unique) and a
-    ``type`` (lengths [m], angles [rad]):
+    top-level ``collision_objects:``) is a MoveIt scene
+    (:func:`cspace_ompl.moveit.parse_planning_scene`), e.g. a MotionBenchMaker ``sceneNNNN.yaml``.
+    A top-level ``obstacles:`` list is our format (:mod:`cspace_ompl.scene_yaml`), one mapping
+    per obstacle with an optional ``name`` (default ``<type><index>``, unique) and a ``type``
+    (lengths [m], angles [rad]):
 
     * ``box``: ``size`` (full extents) + ``position`` (centre) + optional ``rpy`` (URDF,
       R = Rz(yaw) Ry(pitch) Rx(roll)) or ``quat`` (x, y, z, w; normalised); or ``min`` + ``max``
@@ -337,6 +339,17 @@ def parse_scene(doc: Mapping[str, Any], *, source: str = "<scene>",
         return parse_planning_scene(doc, source, base)
     raise ConfigError(source, "", "not a scene: expected a top-level `obstacles:` list (cspace_ompl "
                                   "scene) or `world: collision_objects:` (MoveIt PlanningScene)")
+
+
+def mesh_scale(src: str, field: str, raw: Any) -> Vec3:
+    """A mesh ``scale``: one positive number for all axes, or three."""
+    if isinstance(raw, (list, tuple)):
+        scale = vector(src, field, raw, (3,))
+        for k, s in enumerate(scale):
+            positive(src, f"{field}[{k}]", s)
+        return (scale[0], scale[1], scale[2])
+    s = positive(src, field, raw)
+    return (s, s, s)
 
 
 def mesh_from_file(src: str, field: str, name: str, path: Path, scale: Vec3, position: Vec3,

@@ -90,7 +90,8 @@ def parse_scene_text(text: str, *, source: str = "<scene>", base_dir: str | Path
     src = source
     lines = text.splitlines()
     if not lines:
-        raise ConfigError(src, "", "empty file, expected a MoveIt .scene (a name line, objects, '.')")
+        raise ConfigError(src, "", "empty file, expected a MoveIt .scene (a name line, objects, "
+                                   "'.')")
     tok = _Tokens(src, lines)
     # MoveIt's rule: the line after the first object marker holds the object pose (new format,
     # numbers separated by spaces) or the shape count (old format).

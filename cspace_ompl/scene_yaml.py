@@ -10,7 +10,8 @@ from typing import Any
 from .errors import ConfigError
 from .fields import boolean, number, positive, require, unit_quaternion, vector
 from .scene import (_IDENTITY, BOX, CAPSULE, CYLINDER, MESH, OBSTACLE_TYPES, PLANAR_HALF_HEIGHT,
-                    SPHERE, Obstacle, Quat, Scene, finite, mesh_from_file, point, quat_from_rpy)
+                    SPHERE, Obstacle, Quat, Scene, finite, mesh_from_file, mesh_scale, point,
+                    quat_from_rpy)
 
 
 def _require(src: str, item: Mapping[str, Any], pre: str, key: str, kind: str, needs: str) -> Any:
@@ -129,14 +130,7 @@ def _parse_obstacle(src: str, pre: str, i: int, item: Mapping[str, Any],
         mesh_path = base / mesh_path
     if not mesh_path.is_file():
         raise ConfigError(src, f"{pre}.file", f"mesh file not found: {mesh_path}")
-    scale_raw = item.get("scale", 1.0)
-    if isinstance(scale_raw, (list, tuple)):
-        scale = vector(src, f"{pre}.scale", scale_raw, (3,))
-        for k, s in enumerate(scale):
-            positive(src, f"{pre}.scale[{k}]", s)
-    else:
-        s = positive(src, f"{pre}.scale", scale_raw)
-        scale = (s, s, s)
+    scale = mesh_scale(src, f"{pre}.scale", item.get("scale", 1.0))
     return (mesh_from_file(src, f"{pre}.file", name, mesh_path, scale, position, quat),
             dim, dim_field)
 

@@ -251,7 +251,7 @@ def test_api_raises_config_error_naming_file_and_field(tmp_path, cls, name):
     msg = str(err)
     assert _named(msg, tmp_path, case), msg[:300]
     assert case.why in msg, msg[:300]
-    assert "\n" not in msg and len(msg) < 1000 + len(str(tmp_path / case.bad))
+    assert "\n" not in msg and len(msg) < 1300 + len(str(tmp_path / case.bad))
 
 
 #: One case per class through the CLI (the API test covers every case).
@@ -270,4 +270,4 @@ def test_cli_check_prints_one_error_line_and_exits_2(tmp_path, capfd, cls, name)
     assert code == 2, (out, err[:500])
     assert len(lines) == 1 and lines[0].startswith("error: "), err[:500]
     assert _named(lines[0][len("error: "):], tmp_path, case), lines[0][:300]
-    assert len(lines[0]) < 1100 + len(str(tmp_path / case.bad))
+    assert len(lines[0]) < 1310 + len(str(tmp_path / case.bad))
