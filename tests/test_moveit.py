@@ -116,7 +116,9 @@ def test_stl_file_and_inline_triangles_give_the_same_distances(tmp_path, panda):
 def test_halfspace_distance_is_the_closed_form(panda):
     """Floor z <= -0.55 against the Panda's capsules and spheres: sd = min over the body of
     z + 0.55 (robot-obstacle pairs come first, geometry-major)."""
-    floor = Obstacle("floor", HALFSPACE, (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, -0.55))
+    # z_local + 0.25 <= 0 with the local frame at z = -0.3: the solid z <= -0.55, tilted
+    # normals and offsets both matter
+    floor = Obstacle("floor", HALFSPACE, (0.0, 0.0, 1.0, 0.25), (0.0, 0.0, -0.3))
     robot = panda
     scene = Scene((floor,))
     rng = np.random.default_rng(0)
@@ -438,3 +440,45 @@ def test_readme_file_format_examples_load(tmp_path, panda):
             load_problem(p)
             loaded["problem"] += 1
     assert loaded == {"robot": 3, "scene": 2, "problem": 1}
+
+
+def test_displacement_bounds_cover_the_attached_tool(problem):
+    """joint_radii's rho for the tool bounds its sampled motion over a box of configurations
+    (sampled_max_displacement: an independent forward-kinematics oracle)."""
+    from cspace_ompl.bounds import joint_radii, sampled_max_displacement
+
+    robot = problem.robot
+    k = robot.geometry_names.index("tool")
+    R = joint_radii(robot)
+    assert np.all(R[k] > 0)  # every arm joint moves the tool
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        centre = rng.uniform(robot.lower + 0.3, robot.upper - 0.3)
+        half = np.full(robot.n, 0.3)
+        worst = sampled_max_displacement(robot, centre, half, 200, rng)
+        assert worst[k] <= float(R[k] @ half) + 1e-12
+        assert worst[k] > 0.05 * float(R[k] @ half)  # the tool does move: not a vacuous check
+
+
+def test_octomap_layout_agrees_with_the_octomap_library():
+    """OctoMap's own C++ reader (inside python-fcl's OcTree) places our encoded leaves where
+    leaves_to_voxels says they are: distances from spheres to an asymmetric set of leaves."""
+    import fcl
+
+    mid = 1 << (TREE_DEPTH - 1)
+    leaves = [(mid + 3, mid, mid, TREE_DEPTH), (mid, mid + 5, mid + 1, TREE_DEPTH),
+              (mid - 4, mid - 4, mid + 8, TREE_DEPTH - 2), (mid - 1, mid + 2, mid - 3, TREE_DEPTH)]
+    res = 0.1
+    V = leaves_to_voxels(leaves, res)
+    data = encode_binary(leaves)
+    tree = fcl.CollisionObject(fcl.OcTree(res, data=[b - 256 if b > 127 else b for b in data]),
+                               fcl.Transform())
+    rng = np.random.default_rng(6)
+    for c in rng.uniform(-1.5, 1.5, (30, 3)):
+        gap = np.maximum(np.abs(c[None, :] - V[:, :3]) - V[:, 3:4] / 2, 0.0)
+        want = float(np.min(np.linalg.norm(gap, axis=1))) - 0.05
+        if want < 1e-3:
+            continue
+        ball = fcl.CollisionObject(fcl.Sphere(0.05), fcl.Transform(c))
+        got = fcl.distance(ball, tree, fcl.DistanceRequest(), fcl.DistanceResult())
+        assert abs(got - want) < 1e-6, (c, got, want)
