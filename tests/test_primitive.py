@@ -12,6 +12,7 @@ on cylinder rims, zero-length capsules, parallel self capsules.
 
 from __future__ import annotations
 
+import functools
 import math
 from fractions import Fraction
 from pathlib import Path
@@ -26,8 +27,9 @@ import pinocchio as pin
 
 from cspace_ompl.distance import ExactDistance
 from cspace_ompl.distance.batch_fk import BatchKinematics
-from cspace_ompl.distance.primitive import (PrimitiveBounds, Verdict, _box_gap, _box_search,
-                                            _cylinder_gap, _segment_pair, _tangent_search)
+from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict
+from cspace_ompl.distance.segment_bounds import (box_bounds, box_gap, box_search, cylinder_bounds,
+                                                 cylinder_gap, segment_pair, tangent_search)
 from cspace_ompl.robot import CONTINUOUS, _finish, load_robot
 from cspace_ompl.scene import Obstacle, Scene, load_scene, quat_from_rpy
 
@@ -83,14 +85,15 @@ def mbm_scene(name: str) -> Scene:
     return load_scene(path)
 
 
-@pytest.fixture(scope="module")
+@functools.lru_cache(maxsize=None)
+def shared_robot(name: str):
+    """example-robot-data robots, loaded once per session (loading takes seconds)."""
+    return load_robot(name)
+
+
+@pytest.fixture
 def panda():
-    return load_robot("panda_collision")
-
-
-@pytest.fixture(scope="module")
-def ur5():
-    return load_robot("ur5")
+    return shared_robot("panda_collision")
 
 
 # ============================================================================ forward kinematics
@@ -102,12 +105,12 @@ def _continuous_arm(tmp_path: Path):
 
 @pytest.mark.parametrize("spec", ["panda_collision", "ur5", f"{ROBOTS}/planar_3r.yaml",
                                   f"{ROBOTS}/disk.yaml", "continuous"])
-def test_batch_fk_matches_pinocchio(spec, tmp_path, request):
+def test_batch_fk_matches_pinocchio(spec, tmp_path):
     """Frames of every planning joint and every geometry placement equal Pinocchio's to 1e-12:
     revolute, continuous (angles beyond +-pi), prismatic joints, and fixed joints at q_fixed
     (the Panda's fingers)."""
     if spec in ("panda_collision", "ur5"):
-        robot = request.getfixturevalue(spec.split("_")[0])
+        robot = shared_robot(spec)
     else:
         robot = _continuous_arm(tmp_path) if spec == "continuous" else load_robot(spec)
     fk = BatchKinematics(robot)
@@ -167,11 +170,11 @@ def _fk_longdouble(robot, q: np.ndarray) -> list[np.ndarray]:
 
 
 @pytest.mark.parametrize("spec", ["panda_collision", f"{ROBOTS}/disk.yaml", "continuous"])
-def test_batch_fk_error_within_its_bound(spec, tmp_path, request):
+def test_batch_fk_error_within_its_bound(spec, tmp_path):
     """|float64 - long double| of every placed point stays below ``error_bound`` (the bound the
     primitive bounds subtract); it is tens to hundreds of times the observed error."""
     if spec == "panda_collision":
-        robot = request.getfixturevalue("panda")
+        robot = shared_robot(spec)
     else:
         robot = _continuous_arm(tmp_path) if spec == "continuous" else load_robot(spec)
     fk = BatchKinematics(robot)
@@ -309,11 +312,13 @@ def _exact_box(c3, a3, e3) -> float:
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(**_segment, flat=st.sampled_from(["none", "x", "xy", "face"]))
-def test_box_search_is_the_exact_segment_box_distance(c, a, e, flat):
+@given(**_segment, flat=st.sampled_from(["none", "x", "xy", "face"]),
+       search=st.sampled_from([box_search, box_bounds]))
+def test_box_search_is_the_exact_segment_box_distance(c, a, e, flat, search):
     """lower <= exact <= upper and exact - lower < 1e-9 for the segment c + t a (t in [-1, 1])
     against the box [-e, e] (exact rational reference), including segments parallel to a face
-    or axis and segments lying on a face plane."""
+    or axis and segments lying on a face plane; the exact search alone and behind the two
+    tangents (box_bounds)."""
     c3, a3, e3 = (np.array(v, dtype=np.float64)[:, None] for v in (c, a, e))
     if flat in ("x", "xy"):
         a3[0] = 0.0
@@ -322,7 +327,7 @@ def test_box_search_is_the_exact_segment_box_distance(c, a, e, flat):
     if flat == "face":
         c3[2] = e3[2]
         a3[2] = 0.0
-    lo, up = _box_search(c3, a3, e3)
+    lo, up = search(c3, a3, e3)
     exact = _exact_box(c3, a3, e3)
     scale = 1e-12 * (1 + np.abs(c3).sum() + np.abs(a3).sum())
     assert exact - 1e-9 <= lo[0] <= exact + scale
@@ -337,7 +342,7 @@ def test_tangent_search_brackets_the_exact_segment_box_distance(c, a, e, steps):
     lower <= |a|^2 / (8 4^steps exact) (the two-tangent gap of a convex function, quartered per
     step; with a factor 1.5), and <= |a|."""
     c3, a3, e3 = (np.array(v, dtype=np.float64)[:, None] for v in (c, a, e))
-    lo, up = _tangent_search(_box_gap, c3, a3, e3, steps)
+    lo, up = tangent_search(box_gap, c3, a3, e3, steps)
     exact = _exact_box(c3, a3, e3)
     scale = 1e-12 * (1 + np.abs(c3).sum() + np.abs(a3).sum())
     assert lo[0] <= exact + scale
@@ -349,14 +354,19 @@ def test_tangent_search_brackets_the_exact_segment_box_distance(c, a, e, steps):
 
 @settings(max_examples=100, deadline=None, derandomize=True)
 @given(c=st.tuples(_coord, _coord, _coord),
-       a=st.tuples(*[st.floats(-0.5, 0.5, allow_nan=False)] * 3), radius=_half, half=_half)
-def test_tangent_search_on_cylinders(c, a, radius, half):
-    """Segments against solid cylinders: lower <= the minimum of a fine golden-section search of
-    the closed-form distance (an upper estimate of the true minimum) + 1e-12, upper >= the true
-    minimum (the golden search's value is >= it, so upper >= that value - its resolution)."""
+       a=st.tuples(*[st.floats(-0.5, 0.5, allow_nan=False)] * 3), radius=_half, half=_half,
+       settle=st.booleans())
+def test_tangent_search_on_cylinders(c, a, radius, half, settle):
+    """Segments against solid cylinders (the search alone, and behind the two tangents:
+    cylinder_bounds): lower <= the minimum of a fine golden-section search of the closed-form
+    distance (an upper estimate of the true minimum) + 1e-12, and within 1e-4 of it; upper >=
+    that estimate - its resolution."""
     c3, a3 = (np.array(v, dtype=np.float64)[:, None] for v in (c, a))
     par = np.array([[radius], [radius], [half]])
-    lo, up = _tangent_search(_cylinder_gap, c3, a3, par, 6)
+    if settle:
+        lo, up = cylinder_bounds(c3, a3, par, 6)
+    else:
+        lo, up = tangent_search(cylinder_gap, c3, a3, par, 6)
 
     def f(t: float) -> float:
         x = c3[:, 0] + t * a3[:, 0]
@@ -388,7 +398,7 @@ def test_segment_pair_matches_the_exact_segment_distance(c1, a1, c2, a2, degener
         a2 = np.zeros(3)
     if degenerate == "parallel":
         a2 = -0.5 * a1
-    lo, up = _segment_pair(c1[:, None], a1[:, None], c2[:, None], a2[:, None])
+    lo, up = segment_pair(c1[:, None], a1[:, None], c2[:, None], a2[:, None])
     exact = math.sqrt(exact_segment_segment_sq(_fr(c1 - a1), _fr(c1 + a1), _fr(c2 - a2),
                                                _fr(c2 + a2)))
     scale = 1e-12 * (1 + np.abs(np.concatenate([c1, a1, c2, a2])).sum())
@@ -567,6 +577,24 @@ def test_point_cylinder_bounds_exact():
             assert inside_xy or lhs <= 0 or lhs * lhs <= 4 * R * R * lim
 
 
+@pytest.mark.parametrize("kind", ["box", "sphere", "capsule", "cylinder"])
+@pytest.mark.parametrize("gap", [1e-4, 1e-7, 1e-10, 0.0, -1e-10, -1e-7, -1e-4])
+def test_verdict_at_the_contact_boundary(kind, gap):
+    """The disk robot (exact kinematics) at distance ``gap`` from one obstacle along x: FREE
+    when apart, COLLIDING when overlapping, decided for |gap| >= 1e-10 m, and UNKNOWN (ask the
+    exact backend) when touching: touching counts as a collision, and no closed form here proves
+    it either way."""
+    robot = load_robot(f"{ROBOTS}/disk.yaml")
+    x, y = 3.25, 4.5
+    size = {"box": (0.5, 0.3, 0.4), "sphere": (0.15,), "capsule": (0.15, 0.4),
+            "cylinder": (0.15, 0.4)}[kind]
+    half = size[0] / 2 if kind == "box" else size[0]
+    scene = Scene((Obstacle("o", kind, size, (x + 0.2 + gap + half, y, 0.0)),))
+    v = int(PrimitiveBounds(robot, scene).verdicts(np.array([[x, y]]))[0])
+    expected = Verdict.FREE if gap > 0 else Verdict.COLLIDING if gap < 0 else Verdict.UNKNOWN
+    assert v == expected
+
+
 # ============================================================================ against coal, fcl
 def _check_against(dist: ExactDistance, pb: PrimitiveBounds, Q: np.ndarray, margin: float = 1e-8):
     D = dist.pair_distances_batch(Q)
@@ -647,6 +675,17 @@ def _world_cores(robot, q):
     return out
 
 
+def _own_pair_bounds(robot, q: np.ndarray, obs: list[Obstacle], geoms: list[int]):
+    """(column, lower, upper, coal distance at 1e-10) of the pair of each obstacle j with the
+    geometry geoms[j] it was placed for, at configuration q."""
+    scene = Scene(tuple(obs))
+    dist = _tight(ExactDistance(robot, scene, "coal"))
+    b = PrimitiveBounds(robot, scene, dist.pairs).bounds(q[None])
+    D = dist.pair_distances(q)
+    cols = [k * len(obs) + j for j, k in enumerate(geoms)]
+    return [(c, b.lower[0, c], b.upper[0, c], D[c]) for c in cols]
+
+
 def _frame_with_x(n: np.ndarray) -> tuple[float, float, float, float]:
     """A unit quaternion whose rotation maps the local x axis onto the unit vector n."""
     R = np.zeros((3, 3))
@@ -677,20 +716,14 @@ def test_capsule_parallel_to_a_box_face(panda, delta):
         obs.append(Obstacle(f"face{k}", "box", tuple(2 * np.array(half)), tuple(centre),
                             _frame_with_x(n)))
         pairs.append(k)
-    scene = Scene(tuple(obs))
-    dist = _tight(ExactDistance(panda, scene, "coal"))
-    pb = PrimitiveBounds(panda, scene, dist.pairs)
-    b = pb.bounds(q[None])
-    D = dist.pair_distances(q)
-    for j, k in enumerate(pairs):
-        col = k * len(obs) + j
-        assert abs(D[col] - delta) < 1e-8
+    for col, lower, upper, d in _own_pair_bounds(panda, q, obs, pairs):
+        assert abs(d - delta) < 1e-8
         if delta > 0:
-            assert delta - 1e-9 <= b.lower[0, col] <= delta + 1e-12
+            assert delta - 1e-9 <= lower <= delta + 1e-12
         else:
-            assert b.lower[0, col] == -np.inf
-        assert (b.upper[0, col] < 0) == (delta < 0)
-        assert b.upper[0, col] >= delta - 1e-12
+            assert lower == -np.inf
+        assert (upper < 0) == (delta < 0)
+        assert upper >= delta - 1e-12
 
 
 @pytest.mark.parametrize("delta", [1e-3, 1e-7, 0.0, -1e-4])
@@ -716,21 +749,15 @@ def test_capsule_end_on_a_cylinder_rim(panda, delta):
         obs.append(Obstacle(f"cyl{k}", "cylinder", (radius, 2 * half), tuple(centre),
                             tuple(pin.Quaternion(R).coeffs())))
         pairs.append(k)
-    scene = Scene(tuple(obs))
-    dist = _tight(ExactDistance(panda, scene, "coal"))
-    pb = PrimitiveBounds(panda, scene, dist.pairs)
-    b = pb.bounds(q[None])
-    D = dist.pair_distances(q)
-    for j, k in enumerate(pairs):
-        col = k * len(obs) + j
-        assert b.lower[0, col] <= max(D[col], 0.0) + 1e-9
-        if D[col] > 1e-8:
-            assert b.lower[0, col] >= D[col] - 1e-6
+    for col, lower, upper, d in _own_pair_bounds(panda, q, obs, pairs):
+        assert lower <= max(d, 0.0) + 1e-9
+        if d > 1e-8:
+            assert lower >= d - 1e-6
         else:
-            assert b.lower[0, col] == -np.inf
-        assert not (b.upper[0, col] < 0 and D[col] > 1e-9)
+            assert lower == -np.inf
+        assert not (upper < 0 and d > 1e-9)
         if delta < 0:
-            assert b.upper[0, col] < 0
+            assert upper < 0
 
 
 def _three_link_robot(radii=(0.05, 0.04, 0.03), half=(0.2, 0.0, 0.15), offset=(0.12, 0.12, -0.36)):
@@ -777,9 +804,10 @@ def test_parallel_self_capsules_and_zero_length_capsules():
 
 
 # ============================================================================ interface
-def test_unsupported_pairs_and_mask(tmp_path, panda, ur5):
+def test_unsupported_pairs_and_mask(tmp_path, panda):
     """Meshes (UR5 links, a mesh obstacle) and robot boxes get -inf / +inf and are masked out;
     their verdicts are UNKNOWN."""
+    ur5 = shared_robot("ur5")
     scene = Scene((Obstacle("b", "box", (0.2, 0.2, 0.2), (0.5, 0.0, 0.3)),
                    Obstacle("m", "mesh", (1.0, 1.0, 1.0), (0.0, 0.5, 0.3),
                             mesh_file=str(tmp_path / "x.stl"))))

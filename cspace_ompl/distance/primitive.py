@@ -2,70 +2,51 @@
 
 The certified segment check (:func:`cspace_ompl.segment.certify_segment`) needs, at every
 evaluated configuration, a number L_p <= d_p for each pair p (robot geometry against obstacle, and
-self pairs; :func:`~cspace_ompl.distance.base.build_pairs` order), not the exact distance. This
-module computes such lower bounds for primitive bodies in vectorised numpy after one batched
-forward kinematics (:mod:`.batch_fk`), together with upper bounds that can prove a collision, so
-that a caller can decide many configurations without asking coal.
+self pairs; :func:`~cspace_ompl.distance.base.build_pairs` order), not the exact distance.
+:class:`PrimitiveBounds` computes such lower bounds for primitive bodies in vectorised numpy
+after one batched forward kinematics (:mod:`.batch_fk`), with upper bounds that can prove a
+collision, so that a caller can decide many configurations without asking coal.
 
-Bodies. A robot sphere or capsule is a *core* segment S = {c + s a : s in [-1, 1]} (a = 0 for a
-sphere; |a| the capsule's half-length along its local z) inflated by its radius r:
-A = S + B(r). Obstacles: boxes and solid cylinders (convex solids K with the support functions
-h_box(n) = sum_k e_k |n_k| and h_cyl(n) = rho |(n_x, n_y)| + l |n_z| in their own frames, e the
-half extents, rho the radius, l the half-length), and spheres and capsules (core segment
-S' + B(r')). Anything else (meshes, other robot shapes) is not supported: its pairs get -inf (a
-valid lower bound that sends the caller to the exact backend) and +inf as upper bound.
+Bodies. A robot sphere or capsule is a core segment S = {c + t a : t in [-1, 1]} (a = 0 for a
+sphere) inflated by its radius r: A = S + B(r). Obstacles: boxes and solid cylinders (convex
+solids K), spheres and capsules (a core segment S' + B(r')). Anything else (meshes, robot boxes
+or cylinders) is not supported: its pairs get -inf (a valid lower bound that sends the caller to
+the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
 
-1. Plane lemma. For any vector n with |n| <= 1, every x in A and y in K + B(r'):
-       |x - y| >= n . (x - y) >= min_{z in S} n . z - r - h_K(n) - r',
-   since n . x >= n . z - r |n| for the core point z within r of x, and n . y <= h_K(n) + r'.
-   So when the right side is positive the bodies are disjoint and their signed distance (their
-   separation distance) is at least the right side; n . z is linear along S, so its minimum over
-   S is at an end. Any n gives a valid bound: how n is chosen only decides how tight it is.
+1. Cores. For x in A, y in K + B(r') with core points z, z' within r and r' of them,
+   |x - y| >= |z - z'| - r - r', so d(A, K + B(r')) >= dist(S, K) - r - r', and a positive right
+   side proves the bodies apart (their signed distance is then their separation distance). Every
+   lower bound below is a lower bound on dist(S, K) from :mod:`.segment_bounds` minus r + r'.
 
-2. Lines. Applied to the single core point x(s) = c + s a, the lemma says that for every n with
-   |n| <= 1 the affine function l_n(s) = n . x(s) - h_K(n) satisfies
-   f(s) := dist(x(s), K) >= l_n(s) for every s. Hence for any two such lines l_1, l_2
-       min_{s in [-1, 1]} f(s) >= m(l_1, l_2) := min_{s in [-1, 1]} max(l_1(s), l_2(s)),
-   and dist(A, K) >= m(l_1, l_2) - r (:func:`_two_line_min` evaluates m). Choosing
-   n = (x(s_i) - pi_K(x(s_i))) / |x(s_i) - pi_K(x(s_i))| (pi_K the nearest point of K, closed form)
-   makes l_n the tangent of the convex function f at s_i (l_n(s_i) = f(s_i) exactly:
-   :func:`_box_gap`, :func:`_cylinder_gap`), so the bound converges to the exact distance as the
-   two tangent points close in on the minimiser (:func:`_tangent_search`, a bracketing cutting-
-   plane search). For a sphere (a = 0) one tangent gives f(0) exactly.
+2. First stage. Every pair first gets the bound of a ball around the core's centre:
+   dist(S, K) >= dist(c, K) - |a| (every core point is within |a| of c, and distances are
+   1-Lipschitz; segment pairs: |c - c'| - |a| - |a'|). Exact for spheres, at most the
+   half-lengths below the truth otherwise. Only pairs whose first-stage bound is below the
+   caller's ``refine_below`` get the closed forms of :mod:`.segment_bounds` (boxes: the exact
+   distance; cylinders: a cutting-plane search of :data:`SEARCH_STEPS` steps; spheres and
+   capsules: closest points), and keep the larger of the two bounds.
 
-3. Segment pairs (robot capsule or sphere against an obstacle sphere or capsule, and self pairs):
-   the lemma with K the other core segment {c' + t a'}, h_K(n) = n . c' + |n . a'|, so
-   d >= n . (c - c') - |n . a| - |n . a'| - r - r', with n = (x - y) / |x - y| for closest points
-   x, y of the two cores found by minimising |x - y|^2 in closed form (:func:`_segment_pair`);
-   at the true closest points this is the exact distance.
+3. Collisions. A robot core point x and a point y of the other core (y = pi_K(x) for boxes and
+   cylinders, whose core is the solid itself) with |x - y| < r + r' prove the bodies intersect:
+   the point z of [x, y] at distance min(r, |x - y|) from x lies in A and within r' of y, so in
+   K + B(r') (the point witness of :mod:`.witness`, item 2, with no motion). The upper bound is
+   |x - y| - r - r' for the best such pair found: below 0 it proves a collision; >= 0 it bounds
+   the separation distance from above (the points x + r u, y - r' u, u = (y - x) / |y - x|, lie
+   in the two bodies).
 
-4. First stage. Every pair first gets the bound of a ball around the core's centre:
-   d(A, K) >= f(0) - |a| - r - r' (every core point is within |a| of c; for segment pairs
-   |c - c'| - |a| - |a'| - r - r'). Exact for spheres. Only pairs whose first-stage bound is below
-   the caller's ``refine_below`` go through items 2-3 (the first stage costs a quarter of them).
-
-5. Upper bounds and collisions. A robot core point x and a point y of the obstacle's core
-   (y = pi_K(x) for boxes and cylinders) give d(A, K) <= |x - y| - r - r' whenever that is
-   >= 0: the points x + r u and y - r' u, u = (y - x) / |y - x|, lie in A and in K + B(r').
-   When |x - y| < r + r' the point z of [x, y] at distance min(r, |x - y|) from x lies in A and
-   within r' of y, so in K + B(r'): the bodies intersect (the point witness of :mod:`.witness`,
-   item 2, with no motion). So an upper bound below 0 proves the configuration in collision.
-
-6. Floating point. The computed world points differ from the exact ones by at most the forward
-   kinematics bound delta (:meth:`~.batch_fk.BatchKinematics.error_bound`): core ends c +- a by
-   2 delta; since both bounds are 1-Lipschitz in the positions of the bodies, moving them by
-   2 delta (4 delta for a self pair) changes them by at most that. The map into an obstacle's
-   frame (R^T x - R^T t_o, one 4-term dot product per coordinate, R from the obstacle's
-   quaternion with |R^T R - I| <= omega, refused above 1e-12) errs by 4.01 eps (|x| + |t_o|)
-   + 3 omega |x - t_o| per coordinate. The tangent line at s_i is evaluated as
-   alpha + beta s with alpha = f(s_i) - beta s_i: in exact arithmetic on the computed gap vector
-   w (rounded once from |x| - e, exact in sign) n = w / |w| gives n . x - h_K(n) = |w|, so alpha,
-   beta are the coefficients of a valid line up to 8 eps (f + |a| + |x| + e); evaluating
-   lines, the two-line minimum and the final subtractions of the radii adds 4 eps per term.
-   Collecting the terms, every bound is within EVAL_ULPS eps (1 + M) of a valid one, with M the
-   sum of the coordinate norms and lengths involved (robot reach + largest point, obstacle
-   position + extent, radii); :data:`EVAL_ULPS` keeps a factor ~4 over the count. The lower
-   bound is lowered, and the upper bound raised, by that allowance plus the kinematic term.
+4. Floating point. The computed world points differ from the exact ones by at most the forward
+   kinematics bound delta (:meth:`~.batch_fk.BatchKinematics.error_bound`): the core points
+   c + t a by 2 delta, so (distances being 1-Lipschitz in each body's points) a bound moves by at
+   most 2 delta, 4 delta for a self pair. The map into an obstacle's frame (R^T x - R^T t_o, one
+   4-term dot product per coordinate, R from the obstacle's quaternion with |R^T R - I| <= omega,
+   refused above 1e-12) errs by 4.01 eps (|x| + |t_o|) + 3 omega |x - t_o| per coordinate; the
+   closed forms add a few eps times the magnitudes involved (:mod:`.segment_bounds`, item 5), and
+   the first stage's and the radii's subtractions one eps per term. Collected, every bound is
+   within EVAL_ULPS eps (1 + M) of a valid one, M the sum of the coordinate norms and lengths
+   involved (robot reach and largest point, obstacle position and extent, radii);
+   :data:`EVAL_ULPS` keeps a factor ~4 over the count. Lower bounds are lowered, and upper bounds
+   raised, by 4 delta + EVAL_ULPS eps (1 + M) (:meth:`PrimitiveBounds._allowance`);
+   tests/test_primitive.py checks them in exact rational arithmetic where the geometry is exact.
    A lower bound that is not > 0 afterwards becomes -inf (item 1 needs a positive right side: no
    closed form here is a penetration depth); configurations with a non-finite coordinate get
    -inf / +inf everywhere.
@@ -83,6 +64,8 @@ from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
 from .base import Pair, build_pairs
 from .batch_fk import BatchKinematics
+from .segment_bounds import box_bounds, box_distance, cylinder_bounds, cylinder_distance, dot3, \
+    segment_pair
 from .shapes import obstacle_placement
 
 logger = logging.getLogger(__name__)
@@ -92,7 +75,7 @@ __all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict"]
 _EPS = float(np.finfo(np.float64).eps)
 
 #: Floating-point allowance of the closed forms [ulps per metre of the magnitudes involved]
-#: (module docstring, item 6: about 40 counted, kept at ~4x).
+#: (module docstring, item 4: about 40 counted, kept at ~4x).
 EVAL_ULPS = 160.0
 
 #: Configurations evaluated per slice of a large batch (the temporaries of a slice stay in cache;
@@ -102,11 +85,10 @@ _CHUNK = 64
 #: Largest |R^T R - I| entry accepted for an obstacle rotation (R^T serves as its inverse).
 _ORTHONORMAL_TOL = 1e-12
 
-#: Cutting-plane steps of :func:`_tangent_search` (capsules against cylinders) after the centre
-#: and end tangents. Measured on random segments and boxes (the same search), exact - lower
-#: <= |a|^2 / (8 4^steps d) at distance d: near contact it shrinks only fourfold per step, so
-#: boxes use the exact minimiser of :func:`_box_search` instead; tests/test_primitive.py and
-#: scripts/bench_primitive.py measure both.
+#: Cutting-plane steps of :func:`~.segment_bounds.tangent_search` (capsules against cylinders)
+#: after the centre and end tangents: exact - lower <= |a|^2 / (8 4^steps d) at distance d
+#: (measured on boxes, where the exact reference is rational; boxes themselves use the exact
+#: :func:`~.segment_bounds.box_search`). 6 steps: within 1e-4 d for the Panda's capsules.
 SEARCH_STEPS = 6
 
 
@@ -132,181 +114,6 @@ class PairBounds:
     upper: np.ndarray
 
 
-# ============================================================================ closed forms
-def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Dot products over the leading coordinate axis: (3, ...) x (3, ...) -> (...)."""
-    return np.einsum("k...,k...->...", u, v)
-
-
-def _box_distance(x: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """|x - pi(x)| of points x (3, ...) to boxes of half extents e (3, ...), in the boxes'
-    frames: |max(|x| - e, 0)|."""
-    w = np.abs(x)
-    w -= e
-    np.maximum(w, 0.0, out=w)
-    return np.sqrt(_dot(w, w))
-
-
-def _cylinder_distance(x: np.ndarray, par: np.ndarray) -> np.ndarray:
-    """|x - pi(x)| of points x (3, ...) to solid cylinders par = (radius, radius, half-length)
-    (3, ...), in their frames: |(max(|(x, y)| - radius, 0), max(|z| - half-length, 0))|."""
-    wr = np.sqrt(_dot(x[:2], x[:2]))
-    wr -= par[0]
-    np.maximum(wr, 0.0, out=wr)
-    wz = np.abs(x[2])
-    wz -= par[2]
-    np.maximum(wz, 0.0, out=wz)
-    return np.sqrt(wr * wr + wz * wz)
-
-
-def _box_gap(x: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v, |v|), v = x - pi(x) = sign(x) max(|x| - e, 0), for points x (3, N) in the frames of
-    boxes of half extents e (3, N)."""
-    v = np.abs(x)
-    v -= e
-    np.maximum(v, 0.0, out=v)
-    np.copysign(v, x, out=v)
-    return v, np.sqrt(_dot(v, v))
-
-
-def _cylinder_gap(x: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v, |v|), v = x - pi(x), for points x (3, N) in the frames of solid cylinders
-    par = (radius, radius, half-length) (3, N): the radial excess max(|(x, y)| - radius, 0)
-    along (x, y) / |(x, y)|, and sign(z) max(|z| - half-length, 0) along z."""
-    v = np.empty_like(x)
-    rad = np.sqrt(x[0] * x[0] + x[1] * x[1])
-    scale = np.maximum(rad - par[0], 0.0)
-    np.divide(scale, rad, out=scale, where=rad > 0.0)
-    np.multiply(x[:2], scale, out=v[:2])
-    np.copysign(np.maximum(np.abs(x[2]) - par[2], 0.0), x[2], out=v[2])
-    return v, np.sqrt(_dot(v, v))
-
-
-def _tangent(gap, c: np.ndarray, a: np.ndarray, par: np.ndarray,
-             s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """f(s) (N,) and the tangent line (s, alpha, beta) (3, N) of f at s: f(t) >= alpha + beta t
-    (module docstring, item 2; n = v / |v|, beta = n . a, alpha = f(s) - beta s)."""
-    x = c + s * a
-    v, f = gap(x, par)
-    beta = np.divide(_dot(v, a), f, out=np.zeros_like(f), where=f > 0.0)
-    return f, np.stack([s, f - beta * s, beta])
-
-
-def _two_line_min(left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """A lower bound on min_{t in [-1, 1]} max(l_1(t), l_2(t)) for any two lines
-    l_i(t) = alpha_i + beta_i t, given as rows (s, alpha, beta) (3, N).
-
-    g = max(l_1, l_2) is convex. If the slopes do not have strictly opposite signs, g is monotone
-    on [-1, 1] (both lines non-decreasing, or both non-increasing) and its minimum is
-    min(g(-1), g(1)). If they do, the minimum of g over the whole line is its value v at the
-    crossing t*, and for every u: if u <= t* the increasing line is <= v at u, if u >= t* the
-    decreasing one is, so min(l_1(u), l_2(u)) <= v <= min_{[-1, 1]} g. The returned
-    min(g(-1), g(1), [opposite signs: min(l_1(u), l_2(u))]) is therefore never above the minimum,
-    whatever u is (u = the computed crossing, clipped into [-1, 1], makes it equal in exact
-    arithmetic).
-    """
-    _, al, bl = left
-    _, ar, br = right
-    env = np.minimum(np.maximum(al - bl, ar - br), np.maximum(al + bl, ar + br))
-    opp = ((bl < 0.0) & (br > 0.0)) | ((bl > 0.0) & (br < 0.0))
-    if opp.any():
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.clip((al - ar) / (br - bl), -1.0, 1.0)
-        env = np.where(opp, np.minimum(env, np.minimum(al + bl * u, ar + br * u)), env)
-    return env
-
-
-def _box_search(c: np.ndarray, a: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) bounds on min_{t in [-1, 1]} dist(c + t a, box) for N cores (3, N) in the
-    frames of boxes of half extents e (3, N).
-
-    The minimiser (a candidate only). F(t) = f(t)^2 / 2 is convex and C^1 with the derivative
-    g(t) = v(t) . a, v(t) = x(t) - clip(x(t), -e, e): piecewise linear, non-decreasing, with
-    kinks only where a coordinate crosses a face plane, t = (+-e_k - c_k) / a_k. Among these
-    (clipped into [-1, 1]) and the ends, let t_lo be the largest with g <= 0 and t_hi the
-    smallest with g >= 0; no kink lies strictly between them, so g is linear there and its root
-    t* = t_lo - g_lo (t_hi - t_lo) / (g_hi - g_lo) minimises f (t* = -1 when g > 0 everywhere,
-    1 when g < 0 everywhere). The bound is the tangent at t*, min over [-1, 1] of its line
-    (:func:`_two_line_min` of the line with itself, item 2): the exact distance up to rounding,
-    since the line's slope f'(t*) vanishes at an interior minimiser and has the right sign at an
-    end. The upper bound is f(t*) (item 5).
-    """
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        kinks = np.concatenate([(e - c) / a, (-e - c) / a])  # (6, N); a_k = 0: inf or nan
-    kinks = np.clip(np.nan_to_num(kinks, nan=-1.0), -1.0, 1.0)
-    N = c.shape[1]
-    T = np.concatenate([kinks, -np.ones((1, N)), np.ones((1, N))])  # (8, N)
-    X = c + T[:, None, :] * a  # (8, 3, N)
-    V = X - np.clip(X, -e, e)
-    G = np.einsum("jkn,kn->jn", V, a)
-    cols = np.arange(N)
-    j_lo = np.argmax(np.where(G <= 0.0, T, -np.inf), axis=0)
-    j_hi = np.argmin(np.where(G >= 0.0, T, np.inf), axis=0)
-    t_lo, g_lo, t_hi, g_hi = T[j_lo, cols], G[j_lo, cols], T[j_hi, cols], G[j_hi, cols]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(g_hi > g_lo, t_lo - g_lo * (t_hi - t_lo) / (g_hi - g_lo), t_lo)
-    t = np.where(G[-2] > 0.0, -1.0, np.where(G[-1] < 0.0, 1.0, np.clip(t, -1.0, 1.0)))
-    f, line = _tangent(_box_gap, c, a, e, t)
-    return _two_line_min(line, line), f
-
-
-def _tangent_search(gap, c: np.ndarray, a: np.ndarray, par: np.ndarray,
-                    steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) bounds on min_{t in [-1, 1]} dist(c + t a, K) for N cores (3, N) in the
-    frames of their convex bodies K with parameters par (3, N) and closed-form gap vectors
-    ``gap`` (:func:`_cylinder_gap`; :func:`_box_gap` works too, tests compare the two searches).
-
-    Tangents at the centre and at the end its slope points to bracket the minimiser of the
-    convex f; each step adds the tangent at the crossing of the bracket's two lines and keeps
-    the two lines whose slopes still have opposite signs (a cutting-plane search; the gap shrinks
-    about fourfold per step, :data:`SEARCH_STEPS`). The lower bound is :func:`_two_line_min` of
-    the final two lines (valid for any lines, item 2); the upper bound the smallest f evaluated
-    (item 5). Only the tightness depends on f being convex.
-    """
-    N = c.shape[1]
-    f0, l0 = _tangent(gap, c, a, par, np.zeros(N))
-    right = l0[2] < 0.0  # the minimiser lies in [0, 1]
-    fe, le = _tangent(gap, c, a, par, np.where(right, 1.0, -1.0))
-    left, rght = np.where(right, l0, le), np.where(right, le, l0)
-    upper = np.minimum(f0, fe)
-    for _ in range(steps):
-        (sl, al, bl), (sr, ar, br) = left, rght
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.clip((al - ar) / (br - bl), sl, sr)
-        s = np.where((bl < 0.0) & (br > 0.0), u, np.where(bl >= 0.0, sl, sr))
-        fs, ls = _tangent(gap, c, a, par, s)
-        upper = np.minimum(upper, fs)
-        go = ls[2] >= 0.0  # the minimiser lies left of s: s becomes the right end
-        left, rght = np.where(go, left, ls), np.where(go, ls, rght)
-    return _two_line_min(left, rght), upper
-
-
-def _segment_pair(c1: np.ndarray, a1: np.ndarray, c2: np.ndarray,
-                  a2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) bounds on the distance between segments {c_i + t a_i : t in [-1, 1]}
-    (3, N) each.
-
-    Closest points (a candidate only): phi(s, t) = |r + s a1 - t a2|^2, r = c1 - c2, is a convex
-    quadratic; its stationary point s = (B E - C D) / (A C - B^2) (A = a1.a1, B = a1.a2,
-    C = a2.a2, D = a1.r, E = a2.r), clipped into [-1, 1], then exact minimisation in t, in s and
-    in t again (each a clipped projection, (E + s B) / C and (B t - D) / A), never increase phi.
-    upper = |x - y| (item 5); lower = item 3's plane bound with n = (x - y) / |x - y|.
-    """
-    r = c1 - c2
-    A, B, C = _dot(a1, a1), _dot(a1, a2), _dot(a2, a2)
-    D, E = _dot(a1, r), _dot(a2, r)
-    den = A * C - B * B
-    zero = np.zeros_like(A)
-    s = np.clip(np.divide(B * E - C * D, den, out=zero.copy(), where=den > 1e-12 * A * C), -1, 1)
-    t = np.clip(np.divide(E + s * B, C, out=zero.copy(), where=C > 0.0), -1.0, 1.0)
-    s = np.clip(np.divide(B * t - D, A, out=zero.copy(), where=A > 0.0), -1.0, 1.0)
-    t = np.clip(np.divide(E + s * B, C, out=zero.copy(), where=C > 0.0), -1.0, 1.0)
-    v = r + s * a1 - t * a2
-    dist = np.sqrt(_dot(v, v))
-    n = np.divide(v, dist, out=np.zeros_like(v), where=dist > 0.0)
-    return _dot(n, r) - np.abs(_dot(n, a1)) - np.abs(_dot(n, a2)), dist
-
-
 # ============================================================================ the evaluator
 class PrimitiveBounds:
     """Certified bounds on every pair's signed distance from closed forms (module docstring).
@@ -316,7 +123,7 @@ class PrimitiveBounds:
         scene: The obstacles.
         pairs: The pair list whose columns the answers use (default :func:`build_pairs`; pass a
             backend's ``pairs`` to share its order).
-        steps: Cutting-plane steps of the capsule-against-box/cylinder search (item 2).
+        steps: Cutting-plane steps of the capsule-against-cylinder search (item 2).
 
     Attributes:
         pairs: The pairs.
@@ -366,7 +173,7 @@ class PrimitiveBounds:
         self._point_norm = norm_c + float(self._h.max(initial=0.0))
 
     def _usable_obstacles(self) -> list[bool]:
-        """Primitive obstacles with an orthonormal rotation (item 6), and the magnitude term."""
+        """Primitive obstacles with an orthonormal rotation (item 4), and the magnitude term."""
         usable, mags = [], [0.0]
         for o in self.scene.obstacles:
             R = np.asarray(obstacle_placement(o).rotation)
@@ -377,7 +184,7 @@ class PrimitiveBounds:
                 logger.warning("obstacle %s: quaternion %s is not a unit quaternion; its pairs "
                                "get no primitive bounds", o.name, o.quat)
             usable.append(ok)
-            if ok:  # |t_o| + extent, and item 6's 3 omega |x - t_o| <= 3 omega (|x| + |t_o|)
+            if ok:  # |t_o| + extent, and item 4's 3 omega |x - t_o| <= 3 omega (|x| + |t_o|)
                 t = float(np.linalg.norm(o.position))
                 mags.append(t + float(np.sum(o.size)) + 3.0 * omega / _EPS * (10.0 + 2 * t))
         self._mag = max(mags) + float(self._r.max(initial=0.0))
@@ -447,8 +254,8 @@ class PrimitiveBounds:
 
         Args:
             Q: Configurations (m, n) [rad or m].
-            refine_below: Pairs whose first-stage bound (item 4) is below this [m] (a number,
-                or (P,) / (m, P)) get the tangent or closest-point bounds (items 2-3); the others
+            refine_below: Pairs whose first-stage bound (item 2) is below this [m] (a number,
+                or (P,) / (m, P)) get the closed forms of :mod:`.segment_bounds`; the others
                 keep their first-stage bound, valid but up to the cores' half-lengths looser.
                 ``np.inf`` (default): refine every pair; 0: just enough for :meth:`verdicts`.
         """
@@ -456,7 +263,7 @@ class PrimitiveBounds:
 
     def verdicts(self, Q: np.ndarray) -> np.ndarray:
         """(m,) int8 :class:`Verdict` per configuration: FREE when every pair's lower bound is
-        positive (no pairs: FREE), COLLIDING when some pair's upper bound is negative (item 5),
+        positive (no pairs: FREE), COLLIDING when some pair's upper bound is negative (item 3),
         else UNKNOWN. Both can never hold at once (each is a proof)."""
         b = self.bounds(Q, refine_below=0.0)
         free = np.all(b.lower > 0.0, axis=1)
@@ -502,7 +309,7 @@ class PrimitiveBounds:
         return PairBounds(lower, upper)
 
     def _allowance(self, Q: np.ndarray) -> np.ndarray:
-        """(m,) item 6's allowance [m]: 4 delta (a self pair moves both bodies) + EVAL_ULPS eps
+        """(m,) item 4's allowance [m]: 4 delta (a self pair moves both bodies) + EVAL_ULPS eps
         (1 + M), M = the robot reach (prismatic offsets included) + the largest obstacle
         magnitude and radius."""
         reach = self.fk.reach_of(Q, self._point_norm)
@@ -518,25 +325,37 @@ class PrimitiveBounds:
         else:
             out[:, cols[keep]] = vals[:, keep]
 
+    @staticmethod
+    def _merge(lo: np.ndarray, up: np.ndarray | None, todo: np.ndarray, lo_core: np.ndarray,
+               up_core: np.ndarray, shift: np.ndarray, allow: np.ndarray) -> None:
+        """Fold refined core bounds into the first-stage pair bounds at the flat entries
+        ``todo``: pair = core - shift (radii + allowance; + 2 allowance for the upper bound),
+        keeping the better of the two valid bounds."""
+        lo_f = lo.reshape(-1)  # views: lo and up are contiguous
+        lo_f[todo] = np.maximum(lo_f[todo], lo_core - shift)
+        if up is not None:
+            up_f = up.reshape(-1)
+            up_f[todo] = np.minimum(up_f[todo], up_core - shift + 2.0 * allow)
+
     def _flat_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, rb,
                     lower: np.ndarray, upper: np.ndarray | None) -> None:
-        """Robot cores against boxes and cylinders (items 2, 4, 5), in the obstacles' frames."""
+        """Robot cores against boxes and cylinders (items 1-3), in the obstacles' frames."""
         _, m, G = Xc.shape
         Of, nb, mG = self._n_flat, self._n_box, m * Xc.shape[2]
         C = (self._W @ Xc.reshape(4, mG)).reshape(3, Of, m, G)  # coordinate, obstacle, m, g
         f = np.empty((Of, m, G))
         if nb:
-            f[:nb] = _box_distance(C[:, :nb], self._par_b)
+            f[:nb] = box_distance(C[:, :nb], self._par_b)
         if nb < Of:
-            f[nb:] = _cylinder_distance(C[:, nb:], self._par_c)
+            f[nb:] = cylinder_distance(C[:, nb:], self._par_c)
         shift = self._r + allow[:, None]  # (m, G): radius + allowance
-        lo = f - (shift + self._h)  # item 4
+        lo = f - (shift + self._h)  # item 2
         if np.ndim(rb) == 0:
             todo = np.flatnonzero(lo < np.where(self._long, float(rb), -np.inf))
         else:
             thr = rb[:, np.maximum(self._flat_cols, 0)].reshape(m, G, Of).transpose(2, 0, 1)
             todo = np.flatnonzero((lo < thr) & self._long)
-        up = None if upper is None else f - (shift - 2.0 * allow[:, None])  # item 5
+        up = None if upper is None else f - (shift - 2.0 * allow[:, None])  # item 3
         if todo.size:
             o = todo // mG
             rest = todo - o * mG  # i G + g
@@ -546,31 +365,26 @@ class PrimitiveBounds:
             lo_n, up_n = np.empty(todo.size), np.empty(todo.size)
             box = o < nb
             if box.all():
-                lo_n, up_n = _box_search(c, a, par)
+                lo_n, up_n = box_bounds(c, a, par)
             else:
                 cyl = ~box
-                lo_n[box], up_n[box] = _box_search(c[:, box], a[:, box], par[:, box])
-                lo_n[cyl], up_n[cyl] = _tangent_search(_cylinder_gap, c[:, cyl], a[:, cyl],
-                                                       par[:, cyl], self.steps)
-            sh = np.take(shift, rest)
-            lo_f = lo.reshape(-1)
-            lo_f[todo] = np.maximum(lo_f[todo], lo_n - sh)  # both are valid bounds
-            if up is not None:
-                up_f = up.reshape(-1)
-                up_f[todo] = np.minimum(up_f[todo], up_n - sh + 2.0 * np.take(allow, rest // G))
+                lo_n[box], up_n[box] = box_bounds(c[:, box], a[:, box], par[:, box])
+                lo_n[cyl], up_n[cyl] = cylinder_bounds(c[:, cyl], a[:, cyl], par[:, cyl],
+                                                       self.steps)
+            self._merge(lo, up, todo, lo_n, up_n, np.take(shift, rest), np.take(allow, rest // G))
         self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
         if up is not None:
             self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
 
     def _segment_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, rb,
                        lower: np.ndarray, upper: np.ndarray | None) -> None:
-        """Self pairs and robot cores against obstacle spheres and capsules (items 3-5)."""
+        """Self pairs and robot cores against obstacle spheres and capsules (items 1-3)."""
         m, S, E = Xc.shape[1], self._n_self, self._seg_cols.size
         ca, cb = self._partner_arrays(Xc, self._obs_c)  # (3, m, E) each
         d = ca - cb
-        dist = np.sqrt(_dot(d, d))  # (m, E)
+        dist = np.sqrt(dot3(d, d))  # (m, E)
         shift = self._seg_rr + allow[:, None]  # radii + allowance
-        lo = dist - (shift + self._seg_hh)  # item 4
+        lo = dist - (shift + self._seg_hh)  # item 2
         if np.ndim(rb) == 0:
             todo = np.flatnonzero(lo < np.where(self._seg_long, float(rb), -np.inf))
         else:
@@ -582,13 +396,8 @@ class PrimitiveBounds:
             def pick(X: np.ndarray) -> np.ndarray:
                 return np.take(X.reshape(3, -1), todo, axis=1)
 
-            lo_n, up_n = _segment_pair(pick(ca), pick(aa), pick(cb), pick(ab))
-            sh = np.take(shift, todo)
-            lo_f = lo.reshape(-1)
-            lo_f[todo] = np.maximum(lo_f[todo], lo_n - sh)  # both are valid bounds
-            if up is not None:
-                up_f = up.reshape(-1)
-                up_f[todo] = np.minimum(up_f[todo], up_n - sh + 2.0 * np.take(allow, todo // E))
+            lo_n, up_n = segment_pair(pick(ca), pick(aa), pick(cb), pick(ab))
+            self._merge(lo, up, todo, lo_n, up_n, np.take(shift, todo), np.take(allow, todo // E))
         self._store(lower, self._seg_cols, lo)
         if up is not None:
             self._store(upper, self._seg_cols, up)
