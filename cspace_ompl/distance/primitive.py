@@ -264,8 +264,9 @@ class PrimitiveBounds:
     def verdicts(self, Q: np.ndarray) -> np.ndarray:
         """(m,) int8 :class:`Verdict` per configuration: FREE when every pair's lower bound is
         positive (no pairs: FREE), COLLIDING when some pair's upper bound is negative (item 3),
-        else UNKNOWN. Both can never hold at once (each is a proof)."""
-        b = self.bounds(Q, refine_below=0.0)
+        else UNKNOWN. Both can never hold at once (each is a proof). The first stage decides most
+        configurations; the others get the closed forms for the pairs it left unproven."""
+        b = self._evaluate(Q, 0.0, want_upper=True, decide=True)
         free = np.all(b.lower > 0.0, axis=1)
         hit = np.any(b.upper < 0.0, axis=1)
         out = np.full(free.shape, Verdict.UNKNOWN, dtype=np.int8)
@@ -274,14 +275,17 @@ class PrimitiveBounds:
         return out
 
     # ---------------------------------------------------------------- internals
-    def _evaluate(self, Q: np.ndarray, refine_below, want_upper: bool) -> PairBounds:
+    def _evaluate(self, Q: np.ndarray, refine_below, want_upper: bool,
+                  decide: bool = False) -> PairBounds:
+        """Bounds (m, P); ``decide``: refine only the configurations that the first stage leaves
+        neither FREE nor COLLIDING (what :meth:`verdicts` needs)."""
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
         m, P = Q.shape[0], len(self.pairs)
         if m > _CHUNK:  # keep the temporaries in cache: large batches run in slices
             rb = np.asarray(refine_below, dtype=np.float64)
             rb = np.broadcast_to(rb, (m, P)) if rb.ndim else rb
             parts = [self._evaluate(Q[k:k + _CHUNK], rb[k:k + _CHUNK] if rb.ndim else rb,
-                                    want_upper) for k in range(0, m, _CHUNK)]
+                                    want_upper, decide) for k in range(0, m, _CHUNK)]
             return PairBounds(np.concatenate([b.lower for b in parts]),
                               np.concatenate([b.upper for b in parts]))
         lower = np.full((m, P), -np.inf)
@@ -295,10 +299,18 @@ class PrimitiveBounds:
         H = self.fk.frames(Q)
         Xc = self.fk.apply(H, self._Zc, self._Z0c)  # (4, m, G) core centres
         Xa = self.fk.apply(H, self._Za, self._Z0a)  # (4, m, G) core half-axes (w = 0)
+        refiners = []
         if self._n_flat:
-            self._flat_pairs(Xc, Xa, allow, rb, lower, upper)
+            refiners.append(self._flat_pairs(Xc, Xa, allow, lower, upper))
         if self._seg_cols.size:
-            self._segment_pairs(Xc, Xa, allow, rb, lower, upper)
+            refiners.append(self._segment_pairs(Xc, Xa, allow, lower, upper))
+        if decide and upper is not None:
+            undecided = ~np.all(lower > 0.0, axis=1) & ~np.any(upper < 0.0, axis=1)
+            rb = np.broadcast_to(np.where(undecided, rb, -np.inf)[:, None], (m, P))
+            if not undecided.any():
+                refiners = []
+        for refine in refiners:
+            refine(rb)
         bad = ~np.all(np.isfinite(Q), axis=1)
         lower[bad] = -np.inf
         lower[~(lower > 0.0)] = -np.inf  # NaN and non-positive
@@ -337,9 +349,10 @@ class PrimitiveBounds:
             up_f = up.reshape(-1)
             up_f[todo] = np.minimum(up_f[todo], up_core - shift + 2.0 * allow)
 
-    def _flat_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, rb,
-                    lower: np.ndarray, upper: np.ndarray | None) -> None:
-        """Robot cores against boxes and cylinders (items 1-3), in the obstacles' frames."""
+    def _flat_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, lower: np.ndarray,
+                    upper: np.ndarray | None):
+        """Robot cores against boxes and cylinders (items 1-3), in the obstacles' frames: stores
+        the first stage and returns the refinement, a function of refine_below."""
         _, m, G = Xc.shape
         Of, nb, mG = self._n_flat, self._n_box, m * Xc.shape[2]
         C = (self._W @ Xc.reshape(4, mG)).reshape(3, Of, m, G)  # coordinate, obstacle, m, g
@@ -350,13 +363,21 @@ class PrimitiveBounds:
             f[nb:] = cylinder_distance(C[:, nb:], self._par_c)
         shift = self._r + allow[:, None]  # (m, G): radius + allowance
         lo = f - (shift + self._h)  # item 2
-        if np.ndim(rb) == 0:
-            todo = np.flatnonzero(lo < np.where(self._long, float(rb), -np.inf))
-        else:
-            thr = rb[:, np.maximum(self._flat_cols, 0)].reshape(m, G, Of).transpose(2, 0, 1)
-            todo = np.flatnonzero((lo < thr) & self._long)
         up = None if upper is None else f - (shift - 2.0 * allow[:, None])  # item 3
-        if todo.size:
+
+        def store() -> None:
+            self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
+            if up is not None:
+                self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
+
+        def refine(rb) -> None:
+            if np.ndim(rb) == 0:
+                todo = np.flatnonzero(lo < np.where(self._long, float(rb), -np.inf))
+            else:
+                thr = rb[:, np.maximum(self._flat_cols, 0)].reshape(m, G, Of).transpose(2, 0, 1)
+                todo = np.flatnonzero((lo < thr) & self._long)
+            if not todo.size:
+                return
             o = todo // mG
             rest = todo - o * mG  # i G + g
             A = (self._W3 @ Xa[:3].reshape(3, mG)).reshape(3, -1)
@@ -372,25 +393,35 @@ class PrimitiveBounds:
                 lo_n[cyl], up_n[cyl] = cylinder_bounds(c[:, cyl], a[:, cyl], par[:, cyl],
                                                        self.steps)
             self._merge(lo, up, todo, lo_n, up_n, np.take(shift, rest), np.take(allow, rest // G))
-        self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
-        if up is not None:
-            self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
+            store()
 
-    def _segment_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, rb,
-                       lower: np.ndarray, upper: np.ndarray | None) -> None:
-        """Self pairs and robot cores against obstacle spheres and capsules (items 1-3)."""
-        m, S, E = Xc.shape[1], self._n_self, self._seg_cols.size
+        store()
+        return refine
+
+    def _segment_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray,
+                       lower: np.ndarray, upper: np.ndarray | None):
+        """Self pairs and robot cores against obstacle spheres and capsules (items 1-3): stores
+        the first stage and returns the refinement, a function of refine_below."""
+        E = self._seg_cols.size
         ca, cb = self._partner_arrays(Xc, self._obs_c)  # (3, m, E) each
         d = ca - cb
         dist = np.sqrt(dot3(d, d))  # (m, E)
         shift = self._seg_rr + allow[:, None]  # radii + allowance
         lo = dist - (shift + self._seg_hh)  # item 2
-        if np.ndim(rb) == 0:
-            todo = np.flatnonzero(lo < np.where(self._seg_long, float(rb), -np.inf))
-        else:
-            todo = np.flatnonzero((lo < rb[:, np.maximum(self._seg_cols, 0)]) & self._seg_long)
         up = None if upper is None else dist - (shift - 2.0 * allow[:, None])
-        if todo.size:
+
+        def store() -> None:
+            self._store(lower, self._seg_cols, lo)
+            if up is not None:
+                self._store(upper, self._seg_cols, up)
+
+        def refine(rb) -> None:
+            if np.ndim(rb) == 0:
+                todo = np.flatnonzero(lo < np.where(self._seg_long, float(rb), -np.inf))
+            else:
+                todo = np.flatnonzero((lo < rb[:, np.maximum(self._seg_cols, 0)]) & self._seg_long)
+            if not todo.size:
+                return
             aa, ab = self._partner_arrays(Xa, self._obs_a)
 
             def pick(X: np.ndarray) -> np.ndarray:
@@ -398,9 +429,10 @@ class PrimitiveBounds:
 
             lo_n, up_n = segment_pair(pick(ca), pick(aa), pick(cb), pick(ab))
             self._merge(lo, up, todo, lo_n, up_n, np.take(shift, todo), np.take(allow, todo // E))
-        self._store(lower, self._seg_cols, lo)
-        if up is not None:
-            self._store(upper, self._seg_cols, up)
+            store()
+
+        store()
+        return refine
 
     def _partner_arrays(self, X: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(first, second) body's vectors (3, m, E) of every segment entry: robot geometry a;
