@@ -439,9 +439,9 @@ def _exact_cores(robot, pb: PrimitiveBounds):
     return cores
 
 
-def _touching_obstacles(cores, rng, count: int) -> list[Obstacle]:
-    """Axis-aligned boxes, spheres and z capsules whose nearest face or point is within
-    [-1e-3, 1e-3] m of a random core's surface, along a random axis direction."""
+def _touching_obstacles(cores, rng, count: int, scale: float = 1.0) -> list[Obstacle]:
+    """Axis-aligned boxes, spheres and z capsules (sizes times ``scale``) whose nearest face or
+    point is within [-1e-3, 1e-3] m of a random core's surface, along a random axis direction."""
     keys = sorted(cores)
     out = []
     for i in range(count):
@@ -453,13 +453,13 @@ def _touching_obstacles(cores, rng, count: int) -> list[Obstacle]:
         kind = ("box", "sphere", "capsule")[i % 3]
         pos = list(end)
         if kind == "box":
-            half = rng.uniform(0.01, 0.3, 3)
+            half = rng.uniform(0.01, 0.3, 3) * scale
             pos[axis] += sign * (gap + half[axis])
             out.append(Obstacle(f"b{i}", "box", tuple(2 * half), tuple(pos)))
         else:
-            rad = float(rng.uniform(0.01, 0.2))
+            rad = float(rng.uniform(0.01, 0.2)) * scale
             pos[axis] += sign * (gap + rad)
-            size = (rad,) if kind == "sphere" else (rad, float(rng.uniform(0.0, 0.4)))
+            size = (rad,) if kind == "sphere" else (rad, float(rng.uniform(0.0, 0.4)) * scale)
             if kind == "capsule" and axis == 2:
                 pos[2] += sign * size[1] / 2
             out.append(Obstacle(f"{kind}{i}", kind, size, tuple(pos)))
@@ -511,9 +511,12 @@ def test_exact_bounds_panda_at_zero_with_touching_obstacles(panda):
     assert checked > 550 and finite > 450
 
 
-def test_exact_bounds_disk_robot_any_position():
+@pytest.mark.parametrize("scale", [1.0, 1e5])
+def test_exact_bounds_disk_robot_any_position(scale):
     """The disk robot's forward kinematics is exact at any position (x, y): a sphere touching
-    boxes, spheres and capsules within 1e-12 ... 1e-3 m, all bounds exact-checked."""
+    boxes, spheres and capsules within 1e-12 ... 1e-3 m, all bounds exact-checked; with
+    obstacles 1e5 times larger (centres 1e4 m away) the rounding of their frames and closed
+    forms exceeds the kinematic allowance, so this case needs the evaluation allowance."""
     robot = load_robot(f"{ROBOTS}/disk.yaml")
     rng = np.random.default_rng(6)
     Q = rng.uniform(0.0, 10.0, size=(12, 2))
@@ -521,7 +524,7 @@ def test_exact_bounds_disk_robot_any_position():
     obs = []
     for i, (x, y) in enumerate(Q):
         cores = {0: ([Fr(x), Fr(y), Fr(0)], [Fr(x), Fr(y), Fr(0)], r)}
-        obs += _touching_obstacles(cores, rng, 3)
+        obs += _touching_obstacles(cores, rng, 3, scale)
     scene = Scene(tuple(Obstacle(f"o{k}", o.kind, o.size, o.position) for k, o in enumerate(obs)))
 
     def cores_of(i):
