@@ -199,7 +199,6 @@ class PrimitiveBounds:
         par = [np.asarray(obs[i].size, dtype=np.float64) / 2.0 if obs[i].kind == BOX else
                np.array([obs[i].size[0], obs[i].size[0], obs[i].size[1] / 2.0]) for i in idx]
         self._par = np.array(par, dtype=np.float64).reshape(-1, 3).T  # (3, Of)
-        self._is_cyl = np.arange(len(idx)) >= self._n_box
         # Row (k Of + o) maps a homogeneous world point to coordinate k in obstacle o's frame.
         W = np.zeros((3, len(idx), 4))
         for j, i in enumerate(idx):
