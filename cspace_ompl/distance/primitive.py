@@ -1,0 +1,444 @@
+"""Certified lower (and upper) bounds on pair distances from closed forms, many configurations at once.
+
+The certified segment check (:func:`cspace_ompl.segment.certify_segment`) needs, at every
+evaluated configuration, a number L_p <= d_p for each pair p (robot geometry against obstacle, and
+self pairs; :func:`~cspace_ompl.distance.base.build_pairs` order), not the exact distance.
+:class:`PrimitiveBounds` computes such lower bounds for primitive bodies in vectorised numpy
+after one batched forward kinematics (:mod:`.batch_fk`), with upper bounds that can prove a
+collision, so that a caller can decide many configurations without asking coal.
+
+Bodies. A robot sphere or capsule is a core segment S = {c + t a : t in [-1, 1]} (a = 0 for a
+sphere) inflated by its radius r: A = S + B(r). Obstacles: boxes and solid cylinders (convex
+solids K), spheres and capsules (a core segment S' + B(r')). Anything else (meshes, robot boxes
+or cylinders) is not supported: its pairs get -inf (a valid lower bound that sends the caller to
+the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
+
+1. Cores. For x in A, y in K + B(r') with core points z, z' within r and r' of them,
+   |x - y| >= |z - z'| - r - r', so d(A, K + B(r')) >= dist(S, K) - r - r', and a positive right
+   side proves the bodies apart (their signed distance is then their separation distance). Every
+   lower bound below is a lower bound on dist(S, K) from :mod:`.segment_bounds` minus r + r'.
+
+2. First stage. Every pair first gets the bound of a ball around the core's centre:
+   dist(S, K) >= dist(c, K) - |a| (every core point is within |a| of c, and distances are
+   1-Lipschitz; segment pairs: |c - c'| - |a| - |a'|). Exact for spheres, at most the
+   half-lengths below the truth otherwise. Only pairs whose first-stage bound is below the
+   caller's ``refine_below`` get the closed forms of :mod:`.segment_bounds` (boxes: the exact
+   distance; cylinders: a cutting-plane search of :data:`SEARCH_STEPS` steps; spheres and
+   capsules: closest points), and keep the larger of the two bounds.
+
+3. Collisions. A robot core point x and a point y of the other core (y = pi_K(x) for boxes and
+   cylinders, whose core is the solid itself) with |x - y| < r + r' prove the bodies intersect:
+   the point z of [x, y] at distance min(r, |x - y|) from x lies in A and within r' of y, so in
+   K + B(r') (the point witness of :mod:`.witness`, item 2, with no motion). The upper bound is
+   |x - y| - r - r' for the best such pair found: below 0 it proves a collision; >= 0 it bounds
+   the separation distance from above (the points x + r u, y - r' u, u = (y - x) / |y - x|, lie
+   in the two bodies).
+
+4. Floating point. The computed world points differ from the exact ones by at most the forward
+   kinematics bound delta (:meth:`~.batch_fk.BatchKinematics.error_bound`): the core points
+   c + t a by 2 delta, so (distances being 1-Lipschitz in each body's points) a bound moves by at
+   most 2 delta, 4 delta for a self pair. The map into an obstacle's frame (R^T x - R^T t_o, one
+   4-term dot product per coordinate, R from the obstacle's quaternion with |R^T R - I| <= omega,
+   refused above 1e-12) errs by 4.01 eps (|x| + |t_o|) + 3 omega |x - t_o| per coordinate; the
+   closed forms add a few eps times the magnitudes involved (:mod:`.segment_bounds`, item 5), and
+   the first stage's and the radii's subtractions one eps per term. Collected, every bound is
+   within EVAL_ULPS eps (1 + M) of a valid one, M the sum of the coordinate norms and lengths
+   involved (robot reach and largest point, obstacle position and extent, radii);
+   :data:`EVAL_ULPS` keeps a factor ~4 over the count. Lower bounds are lowered, and upper bounds
+   raised, by 4 delta + EVAL_ULPS eps (1 + M) (:meth:`PrimitiveBounds._allowance`);
+   tests/test_primitive.py checks them in exact rational arithmetic where the geometry is exact.
+   A lower bound that is not > 0 afterwards becomes -inf (item 1 needs a positive right side: no
+   closed form here is a penetration depth); configurations with a non-finite coordinate get
+   -inf / +inf everywhere.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from ..robot import Robot
+from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
+from .base import Pair, build_pairs
+from .batch_fk import BatchKinematics
+from .segment_bounds import box_bounds, box_distance, cylinder_bounds, cylinder_distance, dot3, \
+    segment_pair
+from .shapes import obstacle_placement
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict"]
+
+_EPS = float(np.finfo(np.float64).eps)
+
+#: Floating-point allowance of the closed forms [ulps per metre of the magnitudes involved]
+#: (module docstring, item 4: about 40 counted, kept at ~4x).
+EVAL_ULPS = 160.0
+
+#: Configurations evaluated per slice of a large batch (the temporaries of a slice stay in cache;
+#: scripts/bench_primitive.py shows the cost per configuration flattening out by m = 32-64).
+_CHUNK = 64
+
+#: Largest |R^T R - I| entry accepted for an obstacle rotation (R^T serves as its inverse).
+_ORTHONORMAL_TOL = 1e-12
+
+#: Cutting-plane steps of :func:`~.segment_bounds.tangent_search` (capsules against cylinders)
+#: after the centre and end tangents: exact - lower <= |a|^2 / (8 4^steps d) at distance d
+#: (measured on boxes, where the exact reference is rational; boxes themselves use the exact
+#: :func:`~.segment_bounds.box_search`). 6 steps: within 1e-4 d for the Panda's capsules.
+SEARCH_STEPS = 6
+
+
+class Verdict(IntEnum):
+    """Three-way collision verdict of one configuration (stored as int8, values fixed)."""
+
+    UNKNOWN = 0  #: neither proof holds: ask the exact backend
+    FREE = 1  #: every pair has a positive lower bound
+    COLLIDING = 2  #: some pair's upper bound is negative: two bodies intersect
+
+
+@dataclass(frozen=True)
+class PairBounds:
+    """Certified bounds on the signed distance [m] of every pair, (m, P) each.
+
+    Attributes:
+        lower: lower <= signed distance; either > 0 or -inf (unsupported, or not proved apart).
+        upper: A value below 0 proves the pair in contact; a value >= 0 is an upper bound on the
+            separation distance; +inf when nothing is known.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+# ============================================================================ the evaluator
+class PrimitiveBounds:
+    """Certified bounds on every pair's signed distance from closed forms (module docstring).
+
+    Args:
+        robot: The robot.
+        scene: The obstacles.
+        pairs: The pair list whose columns the answers use (default :func:`build_pairs`; pass a
+            backend's ``pairs`` to share its order).
+        steps: Cutting-plane steps of the capsule-against-cylinder search (item 2).
+
+    Attributes:
+        pairs: The pairs.
+        supported: (P,) True where both bodies are primitives this module bounds.
+    """
+
+    def __init__(self, robot: Robot, scene: Scene, pairs: tuple[Pair, ...] | None = None,
+                 steps: int = SEARCH_STEPS) -> None:
+        self.robot, self.scene = robot, scene
+        self.pairs = tuple(build_pairs(robot, scene) if pairs is None else pairs)
+        self.steps = int(steps)
+        self.fk = BatchKinematics(robot)
+        self._robot_cores()
+        col = {(p.a, p.b, p.self_pair): k for k, p in enumerate(self.pairs)}
+        usable = self._usable_obstacles()
+        self._flat_obstacles(usable, col)
+        self._segment_entries(usable, col)
+        supported = np.zeros(len(self.pairs), dtype=bool)
+        for cols in (self._flat_cols, self._seg_cols):
+            supported[cols[cols >= 0]] = True
+        self.supported = supported
+
+    # ---------------------------------------------------------------- set-up
+    def _robot_cores(self) -> None:
+        """Centres and half-axes (anchor frames) of the robot's spheres and capsules."""
+        gs, slots, cen, hax, rad = [], [], [], [], []
+        for gi, g in enumerate(self.robot.geom_model.geometryObjects):
+            kind = type(g.geometry).__name__
+            if kind not in ("Sphere", "Capsule"):
+                continue
+            slot, A = self.fk.anchor_placement(g.parentJoint)
+            M = A @ np.asarray(g.placement.homogeneous)
+            h = float(g.geometry.halfLength) if kind == "Capsule" else 0.0
+            gs.append(gi)
+            slots.append(slot)
+            cen.append(M[:, 3])
+            hax.append(np.append(M[:3, 2] * h, 0.0))
+            rad.append(float(g.geometry.radius))
+        self._gs = np.array(gs, dtype=np.int64)
+        self._local = {g: k for k, g in enumerate(gs)}
+        self._r = np.array(rad, dtype=np.float64)
+        self._h = np.array([np.linalg.norm(v[:3]) for v in hax], dtype=np.float64)
+        self._long = self._h > 0.0
+        slots_a = np.array(slots, dtype=np.int64)
+        self._Zc, self._Z0c, norm_c = self.fk.operator(slots_a, np.array(cen).reshape(-1, 4))
+        self._Za, self._Z0a, _ = self.fk.operator(slots_a, np.array(hax).reshape(-1, 4))
+        self._point_norm = norm_c + float(self._h.max(initial=0.0))
+
+    def _usable_obstacles(self) -> list[bool]:
+        """Primitive obstacles with an orthonormal rotation (item 4), and the magnitude term."""
+        usable, mags = [], [0.0]
+        for o in self.scene.obstacles:
+            R = np.asarray(obstacle_placement(o).rotation)
+            omega = float(np.max(np.abs(R.T @ R - np.eye(3))))
+            primitive = o.kind in (BOX, CYLINDER, SPHERE, CAPSULE)
+            ok = primitive and omega <= _ORTHONORMAL_TOL
+            if primitive and not ok:
+                logger.warning("obstacle %s: quaternion %s is not a unit quaternion; its pairs "
+                               "get no primitive bounds", o.name, o.quat)
+            usable.append(ok)
+            if ok:  # |t_o| + extent, and item 4's 3 omega |x - t_o| <= 3 omega (|x| + |t_o|)
+                t = float(np.linalg.norm(o.position))
+                mags.append(t + float(np.sum(o.size)) + 3.0 * omega / _EPS * (10.0 + 2 * t))
+        self._mag = max(mags) + float(self._r.max(initial=0.0))
+        return usable
+
+    def _flat_obstacles(self, usable: list[bool], col: dict) -> None:
+        """Boxes, then cylinders: the local-frame map W and the (geometry, obstacle) columns."""
+        obs = self.scene.obstacles
+        idx = [i for i, o in enumerate(obs) if usable[i] and o.kind == BOX]
+        self._n_box = len(idx)
+        idx += [i for i, o in enumerate(obs) if usable[i] and o.kind == CYLINDER]
+        par = [np.asarray(obs[i].size, dtype=np.float64) / 2.0 if obs[i].kind == BOX else
+               np.array([obs[i].size[0], obs[i].size[0], obs[i].size[1] / 2.0]) for i in idx]
+        self._par = np.array(par, dtype=np.float64).reshape(-1, 3).T  # (3, Of)
+        # Row (k Of + o) maps a homogeneous world point to coordinate k in obstacle o's frame.
+        W = np.zeros((3, len(idx), 4))
+        for j, i in enumerate(idx):
+            pl = obstacle_placement(obs[i])
+            R, t = np.asarray(pl.rotation), np.asarray(pl.translation)
+            W[:, j, :3] = R.T
+            W[:, j, 3] = -(R.T @ t)
+        self._W = W.reshape(-1, 4)
+        self._W3 = np.ascontiguousarray(self._W[:, :3])
+        self._par_b = self._par[:, :self._n_box, None, None]
+        self._par_c = self._par[:, self._n_box:, None, None]
+        self._n_flat = len(idx)
+        self._flat_cols = np.array([col.get((int(g), i, False), -1) for g in self._gs for i in idx],
+                                   dtype=np.int64)
+
+    def _segment_entries(self, usable: list[bool], col: dict) -> None:
+        """Self pairs, then (geometry, obstacle sphere / capsule): core indices and columns."""
+        obs = self.scene.obstacles
+        self_pairs = [(k, self._local[p.a], self._local[p.b]) for k, p in enumerate(self.pairs)
+                      if p.self_pair and p.a in self._local and p.b in self._local]
+        rnd = [i for i, o in enumerate(obs) if usable[i] and o.kind in (SPHERE, CAPSULE)]
+        G = len(self._gs)
+        self._seg_a = np.array([a for _, a, _ in self_pairs] + [g for g in range(G) for _ in rnd],
+                               dtype=np.int64)
+        self._seg_b = np.array([b for _, _, b in self_pairs], dtype=np.int64)
+        self._seg_cols = np.array([k for k, _, _ in self_pairs]
+                                  + [col.get((int(self._gs[g]), i, False), -1)
+                                     for g in range(G) for i in rnd], dtype=np.int64)
+        oc = np.array([obs[i].position for i in rnd], dtype=np.float64).reshape(-1, 3)
+        oa = np.array([np.asarray(obstacle_placement(obs[i]).rotation)[:, 2]
+                       * (obs[i].size[1] / 2.0 if obs[i].kind == CAPSULE else 0.0) for i in rnd],
+                      dtype=np.float64).reshape(-1, 3)
+        self._obs_c = np.tile(oc, (G, 1)).T  # (3, G * Or), geometry-major like the columns
+        self._obs_a = np.tile(oa, (G, 1)).T
+        r_o = np.tile(np.array([obs[i].size[0] for i in rnd], dtype=np.float64), G)
+        h_o = np.linalg.norm(self._obs_a, axis=0)
+        a, b = self._seg_a, self._seg_b
+        S = b.size
+        self._seg_rr = self._r[a] + np.concatenate([self._r[b], r_o])
+        self._seg_hh = self._h[a] + np.concatenate([self._h[b], h_o])
+        self._seg_long = self._seg_hh > 0.0
+        self._n_self = S
+
+    # ---------------------------------------------------------------- public
+    def lower_bounds(self, Q: np.ndarray, refine_below: float | np.ndarray = np.inf) -> np.ndarray:
+        """Certified lower bounds [m] (m, P) on every pair's signed distance (> 0 or -inf);
+        ``refine_below`` as in :meth:`bounds` (the upper bounds are not computed)."""
+        return self._evaluate(Q, refine_below, want_upper=False).lower
+
+    def bounds(self, Q: np.ndarray, refine_below: float | np.ndarray = np.inf) -> PairBounds:
+        """Lower and upper bounds (m, P) for planning configurations Q (m, n).
+
+        Args:
+            Q: Configurations (m, n) [rad or m].
+            refine_below: Pairs whose first-stage bound (item 2) is below this [m] (a number,
+                or (P,) / (m, P)) get the closed forms of :mod:`.segment_bounds`; the others
+                keep their first-stage bound, valid but up to the cores' half-lengths looser.
+                ``np.inf`` (default): refine every pair; 0: just enough for :meth:`verdicts`.
+        """
+        return self._evaluate(Q, refine_below, want_upper=True)
+
+    def verdicts(self, Q: np.ndarray) -> np.ndarray:
+        """(m,) int8 :class:`Verdict` per configuration: FREE when every pair's lower bound is
+        positive (no pairs: FREE), COLLIDING when some pair's upper bound is negative (item 3),
+        else UNKNOWN. Both can never hold at once (each is a proof). The first stage decides most
+        configurations; the others get the closed forms for the pairs it left unproven."""
+        b = self._evaluate(Q, 0.0, want_upper=True, decide=True)
+        free = np.all(b.lower > 0.0, axis=1)
+        hit = np.any(b.upper < 0.0, axis=1)
+        out = np.full(free.shape, Verdict.UNKNOWN, dtype=np.int8)
+        out[free] = Verdict.FREE
+        out[hit & ~free] = Verdict.COLLIDING
+        return out
+
+    # ---------------------------------------------------------------- internals
+    def _evaluate(self, Q: np.ndarray, refine_below, want_upper: bool,
+                  decide: bool = False) -> PairBounds:
+        """Bounds (m, P); ``decide``: refine only the configurations that the first stage leaves
+        neither FREE nor COLLIDING (what :meth:`verdicts` needs)."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        m, P = Q.shape[0], len(self.pairs)
+        if m > _CHUNK:  # keep the temporaries in cache: large batches run in slices
+            rb = np.asarray(refine_below, dtype=np.float64)
+            rb = np.broadcast_to(rb, (m, P)) if rb.ndim else rb
+            parts = [self._evaluate(Q[k:k + _CHUNK], rb[k:k + _CHUNK] if rb.ndim else rb,
+                                    want_upper, decide) for k in range(0, m, _CHUNK)]
+            return PairBounds(np.concatenate([b.lower for b in parts]),
+                              np.concatenate([b.upper for b in parts]))
+        lower = np.full((m, P), -np.inf)
+        upper = np.full((m, P), np.inf) if want_upper else None
+        if m == 0 or not self.supported.any():
+            return PairBounds(lower, np.full((m, P), np.inf) if upper is None else upper)
+        rb = np.asarray(refine_below, dtype=np.float64)
+        if rb.ndim:
+            rb = np.broadcast_to(rb, (m, P))
+        allow = self._allowance(Q)
+        H = self.fk.frames(Q)
+        Xc = self.fk.apply(H, self._Zc, self._Z0c)  # (4, m, G) core centres
+        Xa = self.fk.apply(H, self._Za, self._Z0a)  # (4, m, G) core half-axes (w = 0)
+        refiners = []
+        if self._n_flat:
+            refiners.append(self._flat_pairs(Xc, Xa, allow, lower, upper))
+        if self._seg_cols.size:
+            refiners.append(self._segment_pairs(Xc, Xa, allow, lower, upper))
+        if decide and upper is not None:
+            undecided = ~np.all(lower > 0.0, axis=1) & ~np.any(upper < 0.0, axis=1)
+            rb = np.broadcast_to(np.where(undecided, rb, -np.inf)[:, None], (m, P))
+            if not undecided.any():
+                refiners = []
+        for refine in refiners:
+            refine(rb)
+        bad = ~np.all(np.isfinite(Q), axis=1)
+        lower[bad] = -np.inf
+        lower[~(lower > 0.0)] = -np.inf  # NaN and non-positive
+        if upper is None:
+            return PairBounds(lower, np.full((m, P), np.inf))
+        upper[bad] = np.inf
+        upper[np.isnan(upper)] = np.inf
+        return PairBounds(lower, upper)
+
+    def _allowance(self, Q: np.ndarray) -> np.ndarray:
+        """(m,) item 4's allowance [m]: 4 delta (a self pair moves both bodies) + EVAL_ULPS eps
+        (1 + M), M = the robot reach (prismatic offsets included) + the largest obstacle
+        magnitude and radius."""
+        reach = self.fk.reach_of(Q, self._point_norm)
+        return 4.0 * self.fk.error_bound(Q, self._point_norm) + EVAL_ULPS * _EPS * (
+            1.0 + reach + self._mag)
+
+    @staticmethod
+    def _store(out: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> None:
+        """out[:, cols] = vals (m, len(cols)) for the columns that are pairs (cols >= 0)."""
+        keep = cols >= 0
+        if keep.all():
+            out[:, cols] = vals
+        else:
+            out[:, cols[keep]] = vals[:, keep]
+
+    @staticmethod
+    def _merge(lo: np.ndarray, up: np.ndarray | None, todo: np.ndarray, lo_core: np.ndarray,
+               up_core: np.ndarray, shift: np.ndarray, allow: np.ndarray) -> None:
+        """Fold refined core bounds into the first-stage pair bounds at the flat entries
+        ``todo``: pair = core - shift (radii + allowance; + 2 allowance for the upper bound),
+        keeping the better of the two valid bounds."""
+        lo_f = lo.reshape(-1)  # views: lo and up are contiguous
+        lo_f[todo] = np.maximum(lo_f[todo], lo_core - shift)
+        if up is not None:
+            up_f = up.reshape(-1)
+            up_f[todo] = np.minimum(up_f[todo], up_core - shift + 2.0 * allow)
+
+    def _flat_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray, lower: np.ndarray,
+                    upper: np.ndarray | None):
+        """Robot cores against boxes and cylinders (items 1-3), in the obstacles' frames: stores
+        the first stage and returns the refinement, a function of refine_below."""
+        _, m, G = Xc.shape
+        Of, nb, mG = self._n_flat, self._n_box, m * Xc.shape[2]
+        C = (self._W @ Xc.reshape(4, mG)).reshape(3, Of, m, G)  # coordinate, obstacle, m, g
+        f = np.empty((Of, m, G))
+        if nb:
+            f[:nb] = box_distance(C[:, :nb], self._par_b)
+        if nb < Of:
+            f[nb:] = cylinder_distance(C[:, nb:], self._par_c)
+        shift = self._r + allow[:, None]  # (m, G): radius + allowance
+        lo = f - (shift + self._h)  # item 2
+        up = None if upper is None else f - (shift - 2.0 * allow[:, None])  # item 3
+
+        def store() -> None:
+            self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
+            if up is not None:
+                self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
+
+        def refine(rb) -> None:
+            if np.ndim(rb) == 0:
+                todo = np.flatnonzero(lo < np.where(self._long, float(rb), -np.inf))
+            else:
+                thr = rb[:, np.maximum(self._flat_cols, 0)].reshape(m, G, Of).transpose(2, 0, 1)
+                todo = np.flatnonzero((lo < thr) & self._long)
+            if not todo.size:
+                return
+            o = todo // mG
+            rest = todo - o * mG  # i G + g
+            A = (self._W3 @ Xa[:3].reshape(3, mG)).reshape(3, -1)
+            c, a, par = (np.take(C.reshape(3, -1), todo, axis=1), np.take(A, todo, axis=1),
+                         np.take(self._par, o, axis=1))
+            lo_n, up_n = np.empty(todo.size), np.empty(todo.size)
+            box = o < nb
+            if box.all():
+                lo_n, up_n = box_bounds(c, a, par)
+            else:
+                cyl = ~box
+                lo_n[box], up_n[box] = box_bounds(c[:, box], a[:, box], par[:, box])
+                lo_n[cyl], up_n[cyl] = cylinder_bounds(c[:, cyl], a[:, cyl], par[:, cyl],
+                                                       self.steps)
+            self._merge(lo, up, todo, lo_n, up_n, np.take(shift, rest), np.take(allow, rest // G))
+            store()
+
+        store()
+        return refine
+
+    def _segment_pairs(self, Xc: np.ndarray, Xa: np.ndarray, allow: np.ndarray,
+                       lower: np.ndarray, upper: np.ndarray | None):
+        """Self pairs and robot cores against obstacle spheres and capsules (items 1-3): stores
+        the first stage and returns the refinement, a function of refine_below."""
+        E = self._seg_cols.size
+        ca, cb = self._partner_arrays(Xc, self._obs_c)  # (3, m, E) each
+        d = ca - cb
+        dist = np.sqrt(dot3(d, d))  # (m, E)
+        shift = self._seg_rr + allow[:, None]  # radii + allowance
+        lo = dist - (shift + self._seg_hh)  # item 2
+        up = None if upper is None else dist - (shift - 2.0 * allow[:, None])
+
+        def store() -> None:
+            self._store(lower, self._seg_cols, lo)
+            if up is not None:
+                self._store(upper, self._seg_cols, up)
+
+        def refine(rb) -> None:
+            if np.ndim(rb) == 0:
+                todo = np.flatnonzero(lo < np.where(self._seg_long, float(rb), -np.inf))
+            else:
+                todo = np.flatnonzero((lo < rb[:, np.maximum(self._seg_cols, 0)]) & self._seg_long)
+            if not todo.size:
+                return
+            aa, ab = self._partner_arrays(Xa, self._obs_a)
+
+            def pick(X: np.ndarray) -> np.ndarray:
+                return np.take(X.reshape(3, -1), todo, axis=1)
+
+            lo_n, up_n = segment_pair(pick(ca), pick(aa), pick(cb), pick(ab))
+            self._merge(lo, up, todo, lo_n, up_n, np.take(shift, todo), np.take(allow, todo // E))
+            store()
+
+        store()
+        return refine
+
+    def _partner_arrays(self, X: np.ndarray, obstacle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(first, second) body's vectors (3, m, E) of every segment entry: robot geometry a;
+        robot geometry b (self pairs) or the obstacle's (``obstacle`` (3, E - S), constant)."""
+        S = self._n_self
+        first = np.take(X[:3], self._seg_a, axis=2)
+        second = np.empty_like(first)
+        second[:, :, :S] = np.take(X[:3], self._seg_b, axis=2)
+        second[:, :, S:] = obstacle[:, None, :]
+        return first, second
