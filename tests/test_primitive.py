@@ -30,6 +30,7 @@ from cspace_ompl.distance.batch_fk import BatchKinematics
 from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict
 from cspace_ompl.distance.segment_bounds import (box_bounds, box_gap, box_search, cylinder_bounds,
                                                  cylinder_gap, segment_pair, tangent_search)
+from cspace_ompl.attached import fit_robot
 from cspace_ompl.robot import CONTINUOUS, _finish, load_robot
 from cspace_ompl.scene import Obstacle, Scene, load_scene, quat_from_rpy
 
@@ -617,6 +618,7 @@ def test_panda_bounds_below_coal(panda, which):
     where coal finds contact, upper < 0 only where coal finds contact; tight: within 1e-6 m at the
     median and 1 mm at the 99.5th percentile for pairs closer than 0.1 m."""
     scene = random_primitive_scene(int(which[-1])) if which.startswith("own") else mbm_scene(which)
+    panda = fit_robot(panda, scene)  # the scene's allowed-collision matrix drops a self pair
     dist = _tight(ExactDistance(panda, scene, "coal"))
     pb = PrimitiveBounds(panda, scene, dist.pairs)
     assert pb.supported.all()
@@ -635,6 +637,7 @@ def test_panda_bounds_against_fcl(panda, which):
     cspace_ompl/distance/fcl_.py), so: lower <= fcl raw + 1e-8, no lower bound where fcl finds
     contact, and upper >= the backend's value - its tolerance, negative only in contact."""
     scene = random_primitive_scene(int(which[-1])) if which.startswith("own") else mbm_scene(which)
+    panda = fit_robot(panda, scene)
     dist = ExactDistance(panda, scene, "fcl")
     tol = dist.tolerance + 1e-8
     pb = PrimitiveBounds(panda, scene, dist.pairs)
@@ -654,6 +657,7 @@ def test_verdicts_agree_with_coal_collision(panda, which):
     """FREE only where coal finds no contact, COLLIDING only where it does; on these scenes the
     verdict decides (almost) every configuration."""
     scene = random_primitive_scene(int(which[-1])) if which.startswith("own") else mbm_scene(which)
+    panda = fit_robot(panda, scene)
     dist = ExactDistance(panda, scene, "coal")
     pb = PrimitiveBounds(panda, scene, dist.pairs)
     Q = _configs(panda, 1000, 13)
