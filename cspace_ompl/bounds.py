@@ -106,6 +106,23 @@ def bounding_radius(shape) -> float:
     raise ConfigError("<robot>", kind, "no bounding radius known for this geometry type")
 
 
+#: joint_radii of recently used robots, by content hash (computing them loops over every body's
+#: chain in Python: milliseconds for the Panda, paid once per robot rather than per plan).
+_RADII_CACHE: dict[str, np.ndarray] = {}
+
+
+def _cached_joint_radii(robot: Robot) -> np.ndarray:
+    """:func:`joint_radii`, remembered for the last 32 robots (a read-only array)."""
+    key = robot.content_hash()
+    R = _RADII_CACHE.get(key)
+    if R is None:
+        if len(_RADII_CACHE) >= 32:
+            _RADII_CACHE.pop(next(iter(_RADII_CACHE)))
+        R = _RADII_CACHE[key] = joint_radii(robot)
+        R.setflags(write=False)
+    return R
+
+
 def joint_radii(robot: Robot) -> np.ndarray:
     """Item 1: the per-joint radii R[g, j], (G, n), for every robot geometry and planning joint.
 
@@ -653,7 +670,7 @@ class DisplacementBound:
         """
         if kind not in BOUND_KINDS:
             raise ConfigError("<argument>", "bound", f"unknown bound {kind!r}; valid: {', '.join(BOUND_KINDS)}")
-        R = joint_radii(robot)
+        R = _cached_joint_radii(robot)
         Rj = R.max(axis=0) if R.size else np.zeros(robot.n)
         L = float(np.linalg.norm(Rj))
         coeff = _pair_coefficients(R, Rj, pairs, kind)

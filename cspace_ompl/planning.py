@@ -28,6 +28,7 @@ import json
 import logging
 import math
 import time as _time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,9 @@ import numpy as np
 from .bounds import DisplacementBound
 from .distance import ExactDistance
 from .errors import ConfigError, PlanningError
+from .distance.lower import lower_bound_source
 from .maps.selection import MapOptions
-from .segment import DistanceCache, SegmentReason, certify_segment
+from .segment import DistanceCache, SegmentReason, SegmentResult, certify_segments
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +101,10 @@ class PlanResult:
         seed: The seed given (OMPL's RNG gets ``seed + 1``: it ignores 0).
         map_hash: Content hash of the map used (None in exact mode).
         message: What happened, in a sentence (empty when nothing needs saying).
-        map: The map object used (not compared, not printed).
+        map: The map object used (not compared, not printed; None when the planner checked
+            states for collision: see motion ``"lazy"``).
+        repairs: Detours planned because a segment of the planner's path failed certification
+            (motion ``"lazy"``).
     """
 
     found: bool
@@ -116,6 +121,7 @@ class PlanResult:
     map_hash: str | None
     message: str
     map: Any = field(default=None, compare=False, repr=False)
+    repairs: int = 0
 
 
 # ====================================================================== verification
@@ -141,17 +147,48 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
         raise PlanningError("the path contains NaN or infinite values")
     if distance is None:
         distance = ExactDistance(robot, problem.scene, backend or problem.backend)
-    bound = DisplacementBound.build(robot, distance.pairs, "link")
-    cache = DistanceCache(8)
-    queries = 0
     if W.shape[0] == 1:
         W = np.vstack([W, W])
-    for i in range(W.shape[0] - 1):
-        res = certify_segment(distance, bound, W[i], W[i + 1], min_length=min_length, cache=cache)
-        queries += res.queries
+    tools = certification_tools(distance)
+    results = certify_segments(tools.source, tools.bound, W[:-1], W[1:], min_length=min_length,
+                               cache=DistanceCache(2 * W.shape[0]))
+    return verification_of(results)
+
+
+def verification_of(results: list[SegmentResult]) -> VerifyResult:
+    """The :class:`VerifyResult` of a path from the results of its segments, in order."""
+    queries = sum(r.queries for r in results)
+    for i, res in enumerate(results):
         if not res.certified:
             return VerifyResult(False, i, res.collision_at, queries, res.reason)
     return VerifyResult(True, None, None, queries, SegmentReason.CERTIFIED)
+
+
+@dataclass(frozen=True)
+class CertificationTools:
+    """What certified segment checks on one robot and scene use, built once per exact distance
+    object (building them costs milliseconds: the joint radii, the closed forms' tables).
+
+    Attributes:
+        bound: The ``link`` displacement bound of the distance object's pairs.
+        source: The lower-bound source (:func:`cspace_ompl.distance.lower.lower_bound_source`).
+    """
+
+    bound: DisplacementBound
+    source: Any
+
+
+_TOOLS: "weakref.WeakKeyDictionary[ExactDistance, CertificationTools]" = weakref.WeakKeyDictionary()
+
+
+def certification_tools(distance: ExactDistance) -> CertificationTools:
+    """The :class:`CertificationTools` of ``distance`` (built on first use, then kept with it)."""
+    tools = _TOOLS.get(distance)
+    if tools is None:
+        tools = CertificationTools(DisplacementBound.build(distance.robot, distance.pairs, "link"),
+                                   lower_bound_source(distance))
+        _TOOLS[distance] = tools
+    return tools
 
 
 # ====================================================================== planning
@@ -221,7 +258,7 @@ def _validate(problem: Any, approx: str, planner: str, time: float,
 
 def plan(problem: Any, *, approx: str = "inner", map: Any = None,
          map_options: MapOptions = MapOptions(), planner: str = "RRTConnect", time: float = 5.0,
-         seed: int = 0, simplify: bool = False, optimize: bool = False, motion: Any = "certified",
+         seed: int = 0, simplify: bool = False, optimize: bool = False, motion: Any = "auto",
          backend: str | None = None, min_length: float = 1e-4) -> PlanResult:
     """Plan from the problem's start to its goal, then certify the returned path exactly.
 
@@ -243,11 +280,15 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
             for the unsimplified one.
         optimize: Let optimizing planners use the whole ``time``; by default every planner stops
             at its first exact solution.
-        motion: ``"certified"`` (default; in outer mode the map's exact cell walk), ``"walk"``
-            (the map walk), ``"discrete"`` (OMPL's baseline, 1% of the space's extent) or a
-            number: discrete checks every that many rad. Discrete motions void the inner
-            guarantee: a path that fails verification is then returned with ``found`` True and
-            the failed verification (no AssertionError).
+        motion: ``"auto"`` (default: see :func:`cspace_ompl.ompl.motion.resolve_motion`),
+            ``"certified"`` (every motion certified while planning; in outer mode the map's
+            exact cell walk), ``"lazy"`` (a cheap collision filter while planning, then every
+            segment of the returned path certified and failing ones repaired: the same
+            guarantee, work only for the motions kept), ``"walk"`` (the map walk),
+            ``"discrete"`` (OMPL's baseline, 1% of the space's extent) or a number: discrete
+            checks every that many rad. Discrete motions void the inner guarantee: a path that
+            fails verification is then returned with ``found`` True and the failed verification
+            (no AssertionError).
         backend: Distance backend (default: the problem's, else the robot's default).
         min_length: Passed to the certified segment checks [rad].
 
@@ -260,6 +301,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     from ompl import geometric as og, util as ou
 
     from .ompl import install
+    from .ompl.motion import LazyMotionValidator
     from .ompl.spaces import make_converters, make_space
 
     request = _validate(problem, approx, planner, time, backend)
@@ -284,7 +326,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     planning_queries = request.distance.queries - q0 + max(0, _map_queries(cmap) - m0)
     mhash = cmap.content_hash() if cmap is not None else None
     if not found:
-        if approx == "inner":
+        if approx == "inner" and cmap is not None:
             message = (f"no path in the inner approximation at resolution "
                        f"{cmap.describe_resolution()}: refine the map or use --approx outer")
         else:
@@ -293,16 +335,18 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
                           planning_queries, VerifyResult(False, None, None, 0, "no path"), approx,
                           planner, int(seed), mhash, message, cmap)
 
-    message = ""
-    verification = verify(problem, path, min_length=min_length, distance=request.distance)
-    if simplify and not verification.certified and approx != "outer":
-        log.info("simplified path not certified (%s); returning the unsimplified path",
-                 verification.reason)
-        message = "the simplified path was not certified; returned the unsimplified path"
-        path = raw
-        verification = verify(problem, path, min_length=min_length, distance=request.distance)
+    if isinstance(validator, LazyMotionValidator):
+        outcome = _certify_lazy_path(problem, request, raw, path, min_length,
+                                     _time.monotonic() + max(0.0, time - planning_time), seed)
+    else:
+        outcome = _verify_path(problem, request, raw, path, simplify, min_length)
+    path, verification, repairs, message = outcome
+    if path is None:
+        return PlanResult(False, None, math.nan, planning_time, checker.calls, validator.checks,
+                          planning_queries, verification, approx, planner, int(seed), mhash,
+                          message, cmap, repairs)
     if not verification.certified:
-        if approx in ("inner", "exact") and motion == "certified":
+        if approx in ("inner", "exact") and motion in ("certified", "auto"):
             bad = verification.first_bad_segment
             raise AssertionError(
                 f"soundness bug: a path planned in {approx} mode with certified motions failed "
@@ -313,7 +357,118 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
             f"{verification.reason}")
     return PlanResult(True, path, _path_length(robot, path), planning_time, checker.calls,
                       validator.checks, planning_queries, verification, approx, planner, int(seed),
-                      mhash, message, cmap)
+                      mhash, message, cmap, repairs)
+
+
+_Outcome = tuple["np.ndarray | None", VerifyResult, int, str]
+
+
+def _verify_path(problem: Any, request: _Request, raw: np.ndarray, path: np.ndarray,
+                 simplify: bool, min_length: float) -> _Outcome:
+    """The verification of a path whose motions were checked while planning; a simplified path
+    that fails it is replaced by the raw one."""
+    message = ""
+    verification = verify(problem, path, min_length=min_length, distance=request.distance)
+    if simplify and not verification.certified:
+        log.info("simplified path not certified (%s); returning the unsimplified path",
+                 verification.reason)
+        message = "the simplified path was not certified; returned the unsimplified path"
+        path = raw
+        verification = verify(problem, path, min_length=min_length, distance=request.distance)
+    return path, verification, 0, message
+
+
+def _certify_lazy_path(problem: Any, request: _Request, raw: np.ndarray, path: np.ndarray,
+                       min_length: float, deadline: float, seed: int) -> _Outcome:
+    """Certify the path a planner found with the lazy (collision-only) filter, and repair it.
+
+    Every segment of the returned path (the simplified one first, when there is one) is
+    certified in one batched check (:func:`cspace_ompl.segment.certify_segments`); a segment
+    that fails is replaced by a detour planned with certified motions between the nearest
+    waypoints around it (:func:`_detour`), within what is left of the time limit, and the
+    detour's segments are certified like the others. What is returned is exactly what was
+    certified: either every segment of the returned path passed the check, or no path (never an
+    uncertified one).
+    """
+    tools = certification_tools(request.distance)
+    cache = DistanceCache(4096)
+
+    def certify(W: np.ndarray) -> list[SegmentResult]:
+        if W.shape[0] == 1:
+            W = np.vstack([W, W])
+        return certify_segments(tools.source, tools.bound, W[:-1], W[1:], min_length=min_length,
+                                cache=cache)
+
+    results = certify(path)
+    message = ""
+    if path is not raw and not all(r.certified for r in results):
+        message = "the simplified path was not certified; repaired the unsimplified path"
+        path, results = raw, certify(raw)
+    repairs = 0
+    # A segment of a detour planned with the fine filter that still fails gets a detour with
+    # certified motions (slower, never fails certification): levels[i] counts per segment.
+    levels = [0] * len(results)
+    while not all(r.certified for r in results):
+        i = next(k for k, r in enumerate(results) if not r.certified)
+        lo, hi = i, i + 1
+        if results[i].reason == SegmentReason.START and lo > 0:
+            lo -= 1  # waypoint i itself cannot be certified: go round it
+        if results[i].reason == SegmentReason.END and hi < path.shape[0] - 1:
+            hi += 1
+        if _time.monotonic() >= deadline:
+            return None, verification_of(results), repairs, (
+                f"no certified path within the time limit ({repairs} repairs; segment {i}: "
+                f"{results[i].reason})")
+        level = max(levels[lo:hi]) + 1
+        detour = _detour(problem, request, path[lo], path[hi], deadline, seed + 1 + repairs,
+                         certified=level > 1)
+        repairs += 1
+        if detour is None:
+            return None, verification_of(results), repairs, (
+                f"no certified path: the planner's path fails certification at segment {i} "
+                f"({results[i].reason}) and no certified detour was found in time")
+        sub = certify(detour)
+        path = np.vstack([path[:lo], detour, path[hi + 1:]])
+        results = results[:lo] + sub + results[hi:]
+        levels = levels[:lo] + [level] * len(sub) + levels[hi:]
+    return path, verification_of(results), repairs, message
+
+
+#: Spacing of the lazy filter's states in a detour, a fraction of the space's extent: 10x finer
+#: than OMPL's default, at which paths were found clean in practice (the detour is short).
+DETOUR_FRACTION = 0.001
+
+
+def _detour(problem: Any, request: _Request, qa: np.ndarray, qb: np.ndarray, deadline: float,
+            seed: int, certified: bool = False) -> np.ndarray | None:
+    """Waypoints from qa to qb (RRTConnect, states checked for collision), planned with the
+    lazy filter at :data:`DETOUR_FRACTION` or, with ``certified``, with certified motions; None
+    when none is found before ``deadline``. The caller certifies the detour's segments."""
+    from ompl import geometric as og, util as ou
+
+    from .ompl import install
+    from .ompl.spaces import make_converters, make_space
+
+    left = deadline - _time.monotonic()
+    if left <= 0.0:
+        return None
+    _seed_ompl(ou, seed)
+    robot = problem.robot
+    ss = og.SimpleSetup(make_space(robot))
+    checker, validator = install(ss, problem, "exact",
+                                 motion="certified" if certified else "lazy",
+                                 distance=request.distance)
+    if not certified:
+        validator.fraction = DETOUR_FRACTION
+    si = ss.getSpaceInformation()
+    read, write = make_converters(robot)
+    a, b = si.allocState(), si.allocState()
+    write(np.asarray(qa).tolist(), a)
+    write(np.asarray(qb).tolist(), b)
+    ss.setStartAndGoalStates(a, b)
+    ss.setPlanner(og.RRTConnect(si))
+    found, _raw, path, _t = _solve(ss, read, left, False, validator, None)
+    return path if found else None
 
 
 def _solve(ss: Any, read: Any, time: float, simplify: bool, validator: Any, cmap: Any

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections import OrderedDict
 from dataclasses import dataclass
 from enum import StrEnum
@@ -25,7 +26,11 @@ import numpy as np
 
 from .bounds import DisplacementBound, certify_segment_pairs, segment_ends_clear
 from .distance import ExactDistance
+from .distance.lower import Evaluation, ExactLowerBounds, PrimitiveLowerBounds
 from .robot import Robot
+
+#: What :func:`certify_segments` reads lower bounds from (:mod:`cspace_ompl.distance.lower`).
+LowerBoundSource = ExactLowerBounds | PrimitiveLowerBounds
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +64,7 @@ class SegmentReason(StrEnum):
     MIN_LENGTH = "uncertifiable below min_length"
     NONFINITE = "non-finite configuration"
     LIMITS = "outside the joint limits"
+    DEADLINE = "time limit reached"
 
 
 
@@ -91,11 +97,14 @@ class SegmentResult:
 
 
 class DistanceCache:
-    """A bounded memo of pair distances per configuration, shared between segment checks.
+    """A bounded memo of what a lower-bound source said at each configuration, shared between
+    segment checks.
 
     Consecutive segments of a path, and the many motions a tree planner tries from one node, share
     endpoints; the cache turns those repeats into free lookups. Keys are the exact float64 bytes of
-    the configuration, so only bit-identical configurations hit.
+    the configuration, so only bit-identical configurations hit. An entry is the configuration's
+    row of lower bounds L_p [m] (:class:`cspace_ompl.distance.lower.Evaluation`) and whether a
+    collision was found there; a cache belongs to one robot, scene and source.
 
     Args:
         maxsize: Entries kept (oldest evicted first).
@@ -103,19 +112,19 @@ class DistanceCache:
 
     def __init__(self, maxsize: int = 4096) -> None:
         self.maxsize = maxsize
-        self._d: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._d: OrderedDict[bytes, tuple[np.ndarray, bool]] = OrderedDict()
         self._aux: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self.hits = 0
 
-    def get(self, q: np.ndarray) -> np.ndarray | None:
-        row = self._d.get(q.tobytes())
-        if row is not None:
+    def get(self, q: np.ndarray) -> tuple[np.ndarray, bool] | None:
+        entry = self._d.get(q.tobytes())
+        if entry is not None:
             self.hits += 1
-        return row
+        return entry
 
-    def put(self, q: np.ndarray, row: np.ndarray) -> None:
+    def put(self, q: np.ndarray, row: np.ndarray, collides: bool) -> None:
         key = q.tobytes()
-        self._d[key] = row
+        self._d[key] = (row, bool(collides))
         if len(self._d) > self.maxsize:
             self._d.popitem(last=False)
 
@@ -133,70 +142,31 @@ class DistanceCache:
         return len(self._d)
 
 
-def _endpoint_distances(distance: ExactDistance, Q: np.ndarray,
-                        cache: DistanceCache | None) -> tuple[np.ndarray, int]:
-    """Pair distances (m, P) of configurations Q, through the cache; returns (D, new queries)."""
-    rows: list[np.ndarray | None] = [cache.get(q) if cache is not None else None for q in Q]
-    missing = [i for i, r in enumerate(rows) if r is None]
+def _cached_evaluation(source: LowerBoundSource, Q: np.ndarray,
+                       cache: DistanceCache | None) -> tuple[Evaluation, int]:
+    """The source's lower bounds (m, P) and collision reports (m,) at configurations Q, through
+    the cache; returns them and the number of configurations the source evaluated."""
+    entries = [cache.get(q) if cache is not None else None for q in Q]
+    missing = [i for i, e in enumerate(entries) if e is None]
     if missing:
-        D = distance.pair_distances_batch(Q[missing])
+        ev = source.evaluate(Q[missing])
         for k, i in enumerate(missing):
-            rows[i] = D[k]
+            entries[i] = (ev.lower[k], bool(ev.collides[k]))
             if cache is not None:
-                cache.put(Q[i], D[k])
-    return np.stack(rows), len(missing)  # type: ignore[arg-type]
+                cache.put(Q[i], ev.lower[k], bool(ev.collides[k]))
+    lower = np.stack([e[0] for e in entries])  # type: ignore[index]
+    collides = np.array([e[1] for e in entries], dtype=bool)  # type: ignore[index]
+    return Evaluation(lower, collides), len(missing)
 
 
 def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.ndarray,
                     qb: np.ndarray, *, min_length: float = 1e-4,
-                    cache: DistanceCache | None = None) -> SegmentResult:
+                    cache: DistanceCache | None = None, source: LowerBoundSource | None = None,
+                    deadline: float | None = None) -> SegmentResult:
     """Prove the straight segment qa -> qb collision-free, or find a collision on it.
 
-    Algorithm. Query the pair distances at both ends (through ``cache``). A piece [t0, t1] of the
-    segment is *certified* when every pair p has D_p(t0) > tol, D_p(t1) > tol and
-
-        D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta| + 2 e)
-
-    (:func:`_certify_level`), with Delta = (t1 - t0) dq the piece's joint offsets, e the
-    floating-point slack (:func:`rounding_slack`) and B_p the pair's displacement bound. With a
-    ``link`` bound that carries local radii (``bound.local``; by default for mesh robots, see
-    :data:`cspace_ompl.bounds.LOCAL_RADII_DEFAULT`) a piece whose ends are clear but that fails
-    with the configuration-free B_p is tested again with a local bound (:data:`LOCAL_SEGMENT_MODE`),
-    which needs a forward kinematics at the piece's ends (computed only for such pieces, once per
-    configuration; the segment's ends go through ``cache``). Pieces that are not certified are
-    halved: one new distance query at the midpoint, the two ends reused. All midpoints of one
-    bisection level are evaluated in a single batched call; the pending pieces are an explicit
-    work list (:class:`_Pieces`), not recursion. The check stops with
-
-    * not certified, ``collision_at`` = the midpoint, when a midpoint has distance <= 0 (the
-      earliest one along the segment within that level);
-    * not certified, reason ``"uncertifiable below min_length"``, when a piece that still cannot be
-      certified is shorter than ``min_length`` in the max-abs joint norm
-      max_j |Delta_j| [rad, or m for prismatic joints]: the segment passes within about the
-      backend tolerance plus B(min_length) of an obstacle, and nothing is claimed;
-    * certified, when every piece is certified.
-
-    Soundness (certified => every configuration of the segment is collision-free, however thin the
-    obstacles are). Each step is proved in the docstring of the function that applies it:
-
-    * Step 0. The ends are finite and within the joint limits, where the joint radii hold
-      (:func:`check_ends`).
-    * Step 1. The certified pieces partition [0, 1], with evaluated ends (:class:`_Pieces`), so
-      it suffices that a certified piece is free.
-    * Step 2. A certified piece is free (:func:`_certify_level`, by the rule
-      :func:`cspace_ompl.bounds.certify_segment_pairs`).
-    * Step 2b. The local bound is a valid bound for the piece, in either mode
-      (:func:`_local_retry`, :class:`_PieceRadii`, :class:`_WholeSegmentRadii`).
-    * Step 3. Nothing else enters: the argument uses only the distance function, never the
-      obstacle's shape or size. A 2 mm plate, a wire or a point obstacle has a distance like any
-      other body, and if the piece crossed it, d_p would reach 0 on the piece, contradicting
-      step 2. Nor does the spacing of the evaluated configurations enter the proof, which is
-      where a discrete check (test every r rad) misses an obstacle thinner than the motion
-      between two tests.
-    * Step 4. The evaluated configurations are within e of the exact segment's
-      (:func:`rounding_slack`).
-    * Step 5. The check terminates after at most 2 max_j |dq_j| / min_length - 1 midpoints
-      (:meth:`_Pieces.too_short`).
+    The one-segment case of :func:`certify_segments` (whose docstring holds the algorithm and
+    the proof), with the exact backend's distances as lower bounds unless a ``source`` is given.
 
     Args:
         distance: The exact distance object (robot + scene + backend); its ``tolerance`` [m] is
@@ -206,54 +176,168 @@ def certify_segment(distance: ExactDistance, bound: DisplacementBound, qa: np.nd
         qb: Segment end (n,) [rad or m]; continuous joints are reached the short way round.
         min_length: Smallest piece [rad or m, max-abs joint norm] that is still bisected.
         cache: Optional :class:`DistanceCache` shared between calls (endpoint reuse).
+        source: The lower-bound source (default: ``ExactLowerBounds(distance)``).
+        deadline: ``time.monotonic()`` value after which the check gives up (not certified).
 
     Returns:
         The :class:`SegmentResult`.
     """
-    robot = distance.robot
-    tol = float(distance.tolerance)
-    qa = np.asarray(qa, dtype=np.float64).reshape(-1)
-    # q_end is the same configuration as qa + dq (equal mod 2 pi on continuous joints, equal up
-    # to rounding elsewhere); querying it as given lets consecutive segments share cache entries.
-    q_end = np.asarray(qb, dtype=np.float64).reshape(-1)
-    refused = check_ends(robot, qa, q_end)
-    if refused is not None:
-        return SegmentResult(False, None, 0, refused, None)
-    dq = robot.difference(qa, q_end)
-    slack = rounding_slack(qa, q_end, dq)
+    qa = np.asarray(qa, dtype=np.float64).reshape(1, -1)
+    qb = np.asarray(qb, dtype=np.float64).reshape(1, -1)
+    return certify_segments(source or ExactLowerBounds(distance), bound, qa, qb,
+                            min_length=min_length, cache=cache, deadline=deadline)[0]
+
+
+def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts: np.ndarray,
+                     ends: np.ndarray, *, min_length: float = 1e-4,
+                     cache: DistanceCache | None = None,
+                     deadline: float | None = None) -> list[SegmentResult]:
+    """Prove each straight segment starts[i] -> ends[i] collision-free, or find a collision on it.
+
+    Algorithm. Evaluate lower bounds L_p <= d_p of every pair's distance at both ends of every
+    segment (one batch, through ``cache``; :mod:`cspace_ompl.distance.lower`: an exact backend's
+    D_p - tol, or closed forms). A piece [t0, t1] of a segment is *certified* when every pair p
+    has L_p(t0) > 0, L_p(t1) > 0 and
+
+        L_p(t0) + L_p(t1) > B_p(|Delta| + 2 e)
+
+    (:func:`_certify_level`), with Delta = (t1 - t0) dq the piece's joint offsets, e the
+    floating-point slack (:func:`rounding_slack`) and B_p the pair's displacement bound. With a
+    ``link`` bound that carries local radii (``bound.local``; by default for mesh robots, see
+    :data:`cspace_ompl.bounds.LOCAL_RADII_DEFAULT`) a piece whose ends are clear but that fails
+    with the configuration-free B_p is tested again with a local bound (:data:`LOCAL_SEGMENT_MODE`),
+    which needs a forward kinematics at the piece's ends (computed only for such pieces, once per
+    configuration; the segments' ends go through ``cache``). Pieces that are not certified are
+    halved: one new evaluation at the midpoint, the two ends reused. All midpoints of one
+    bisection level, over every segment still undecided, are evaluated in a single batch; the
+    pending pieces are an explicit work list (:class:`_Pieces`), not recursion. A segment stops
+    with
+
+    * not certified, ``collision_at`` = the point, when an end or a midpoint is reported in
+      collision (the earliest midpoint along the segment within that level);
+    * not certified, reason ``"uncertifiable below min_length"``, when a piece that still cannot be
+      certified is shorter than ``min_length`` in the max-abs joint norm
+      max_j |Delta_j| [rad, or m for prismatic joints]: the segment passes within about the
+      backend tolerance plus B(min_length) of an obstacle, and nothing is claimed;
+    * not certified, reason ``"time limit reached"``, when ``deadline`` passes first;
+    * certified, when every piece is certified.
+
+    Soundness (certified => every configuration of the segment is collision-free, however thin the
+    obstacles are). Each step is proved in the docstring of the function that applies it:
+
+    * Step 0. The ends are finite and within the joint limits, where the joint radii hold
+      (:func:`check_ends`).
+    * Step 1. The certified pieces of a segment partition [0, 1], with evaluated ends
+      (:class:`_Pieces`), so it suffices that a certified piece is free. Pieces of different
+      segments share nothing but the batch their points are evaluated in.
+    * Step 2. A certified piece is free (:func:`_certify_level`, by the rule
+      :func:`cspace_ompl.bounds.certify_segment_pairs`).
+    * Step 2b. The local bound is a valid bound for the piece, in either mode
+      (:func:`_local_retry`, :class:`_PieceRadii`, :class:`_WholeSegmentRadii`).
+    * Step 3. Nothing else enters: the argument uses only lower bounds on the distance function,
+      never the obstacle's shape or size. A 2 mm plate, a wire or a point obstacle has a distance
+      like any other body, and if the piece crossed it, d_p would reach 0 on the piece,
+      contradicting step 2. Nor does the spacing of the evaluated configurations enter the
+      proof, which is where a discrete check (test every r rad) misses an obstacle thinner than
+      the motion between two tests.
+    * Step 4. The evaluated configurations are within e of the exact segment's
+      (:func:`rounding_slack`).
+    * Step 5. A segment's check terminates after at most 2 max_j |dq_j| / min_length - 1
+      midpoints (:meth:`_Pieces.too_short`).
+
+    Args:
+        source: The lower-bound source (robot, pairs, ``evaluate``).
+        bound: The displacement bound for the same robot and pair list.
+        starts, ends: Segment ends (s, n) [rad or m]; continuous joints go the short way round.
+        min_length: Smallest piece [rad or m, max-abs joint norm] that is still bisected; must be
+            positive.
+        cache: Optional :class:`DistanceCache` shared between calls (endpoint reuse).
+        deadline: ``time.monotonic()`` value after which undecided segments give up.
+
+    Returns:
+        One :class:`SegmentResult` per segment (``queries``: the configurations evaluated for it;
+        an evaluation shared by two segments counts for the first).
+    """
+    if not min_length > 0:
+        raise ValueError(f"min_length must be positive, got {min_length!r}")
+    robot = source.robot
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, robot.n)
+    # An end is the same configuration as start + dq (equal mod 2 pi on continuous joints, equal
+    # up to rounding elsewhere); evaluating it as given lets consecutive segments share cache
+    # entries.
+    ends = np.asarray(ends, dtype=np.float64).reshape(-1, robot.n)
+    s = starts.shape[0]
+    results: list[SegmentResult | None] = [None] * s
+    queries = np.zeros(s, dtype=np.int64)
+    live = []
+    for i in range(s):
+        refused = check_ends(robot, starts[i], ends[i])
+        if refused is not None:
+            results[i] = SegmentResult(False, None, 0, refused, None)
+        else:
+            live.append(i)
+    if not live:
+        return results  # type: ignore[return-value]
+    live_arr = np.array(live)
+    qa, qe = starts[live_arr], ends[live_arr]
+    dq = robot.difference(qa, qe)
+    slack = rounding_slack(qa, qe, dq)
     abs_dq = np.abs(dq)
-    span = float(abs_dq.max()) if abs_dq.size else 0.0
+    span = abs_dq.max(axis=1) if robot.n else np.zeros(len(live))
 
-    D_ends, queries = _endpoint_distances(distance, np.stack([qa, q_end]), cache)
-    if D_ends.shape[1] and D_ends[0].min() <= 0.0:
-        return SegmentResult(False, qa.copy(), queries, SegmentReason.START, 0.0)
-    if D_ends.shape[1] and D_ends[1].min() <= 0.0:
-        return SegmentResult(False, q_end.copy(), queries, SegmentReason.END, 1.0)
-
-    retry = _local_retry(bound, qa, q_end, abs_dq, slack, cache) if D_ends.shape[1] else None
-    pieces = _Pieces.whole(D_ends)
-    while True:
-        ok = _certify_level(pieces, abs_dq * pieces.width + slack, bound, tol, retry)
-        if ok.all():
-            return SegmentResult(True, None, queries, SegmentReason.CERTIFIED, None)
+    # Ends of every live segment, interleaved: configuration 2k is segment k's start, 2k + 1 its end.
+    ev, fresh = _cached_evaluation(source, _interleave(qa, qe), cache)
+    queries[live_arr[0]] += fresh
+    lower, collides = ev.lower.reshape(len(live), 2, -1), ev.collides.reshape(len(live), 2)
+    pending = np.ones(len(live), dtype=bool)
+    for k in range(len(live)):
+        if collides[k, 0] or collides[k, 1]:
+            end = int(collides[k, 0] == 0)
+            results[live[k]] = SegmentResult(False, (qa, qe)[end][k].copy(), 0,
+                                             (SegmentReason.START, SegmentReason.END)[end],
+                                             float(end))
+            pending[k] = False
+    retry = _local_retry(bound, qa, qe, abs_dq, slack, cache) if lower.shape[2] else None
+    pieces = _Pieces.whole(lower[:, 0], lower[:, 1]).keep(pending[np.arange(len(live))])
+    while pieces.t0.size:
+        ok = _certify_level(pieces, abs_dq[pieces.seg] * pieces.width + slack[pieces.seg], bound,
+                            0.0, retry)
+        done = np.setdiff1d(pieces.seg, pieces.seg[~ok])
+        for k in done.tolist():
+            results[live[k]] = SegmentResult(True, None, 0, SegmentReason.CERTIFIED, None)
         pieces = pieces.keep(~ok)
-        if pieces.too_short(span, min_length):
-            t_bad = float(pieces.t0[0] + pieces.width / 2)
-            log.debug("segment uncertifiable below min_length near t=%.6g", t_bad)
-            return SegmentResult(False, None, queries, SegmentReason.MIN_LENGTH, t_bad)
-        tm = pieces.t0 + pieces.width / 2
-        Qm = segment_points(qa, dq, tm)
-        Dm = distance.pair_distances_batch(Qm)
-        queries += tm.size
-        if Dm.shape[1]:
-            hit = np.flatnonzero(Dm.min(axis=1) <= 0.0)
-            if hit.size:
-                k = int(hit[0])  # the pieces are in segment order: the earliest along the segment
-                return SegmentResult(False, Qm[k].copy(), queries, SegmentReason.MIDPOINT,
-                                     float(tm[k]))
+        short = pieces.too_short(span, min_length)
+        stop = short | (deadline is not None and time.monotonic() >= deadline)
+        for k in np.unique(pieces.seg[stop]).tolist():
+            first = int(np.flatnonzero(pieces.seg == k)[0])
+            t_bad = float(pieces.t0[first] + pieces.width / 2)
+            reason = SegmentReason.MIN_LENGTH if short[first] else SegmentReason.DEADLINE
+            log.debug("segment %d not certified (%s) near t=%.6g", live[k], reason, t_bad)
+            results[live[k]] = SegmentResult(False, None, 0, reason, t_bad)
+        pieces = pieces.keep(~np.isin(pieces.seg, pieces.seg[stop]))
+        if not pieces.t0.size:
+            break
+        levels = _lookahead(source, pieces, bound, abs_dq, slack)
+        tm = pieces.split_points(levels)  # (k, 2^levels - 1), piece by piece
+        seg_of = np.repeat(pieces.seg, tm.shape[1])
+        tm = tm.reshape(-1)
+        Qm = qa[seg_of] + tm[:, None] * dq[seg_of]
+        sub = abs_dq[seg_of] * (pieces.width / 2 ** levels) + slack[seg_of]
+        ev = source.evaluate(Qm, need=bound.pair_bounds(sub) / 2)
+        np.add.at(queries, live_arr[seg_of], 1)
+        hit_segs = np.unique(seg_of[ev.collides])
+        for k in hit_segs.tolist():
+            j = int(np.flatnonzero(ev.collides & (seg_of == k))[0])  # the earliest
+            results[live[k]] = SegmentResult(False, Qm[j].copy(), 0, SegmentReason.MIDPOINT,
+                                             float(tm[j]))
         if retry is not None:
             retry.add(Qm)
-        pieces = pieces.halve(Dm)
+        pieces = pieces.split(levels, ev.lower)
+        if hit_segs.size:
+            pieces = pieces.keep(~np.isin(pieces.seg, hit_segs))
+    return [r if r.queries == queries[i] else
+            SegmentResult(r.certified, r.collision_at, int(queries[i]), r.reason, r.t)
+            for i, r in enumerate(results)]  # type: ignore[union-attr]
 
 
 def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
@@ -319,25 +403,29 @@ def segment_points(qa: np.ndarray, dq: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 class _Pieces(NamedTuple):
-    """The work list of one bisection level: steps 1 and 5 of :func:`certify_segment`.
+    """The work list of one bisection level: steps 1 and 5 of :func:`certify_segments`.
 
-    Step 1. The pieces [t0_k, t0_k + width] of the list and the pieces certified so far partition
-    [0, 1], and every piece end is an evaluated parameter: the list starts as the whole [0, 1]
-    with both ends evaluated (:meth:`whole`); the certified pieces of a level leave it and the
-    others stay (:meth:`keep`); a piece that stays is replaced by its two halves once its midpoint
-    is evaluated (:meth:`halve`). So when every piece of a level is certified, every piece of a
-    partition of [0, 1] is, and it suffices to show that a certified piece is free (steps 2, 4).
-    All pieces of a level have the same width, a power of 1/2, and are kept in segment order, so
-    the first midpoint of a level found in collision is the earliest along the segment.
+    Step 1. For every segment, the pieces [t0_k, t0_k + width] of the list that belong to it
+    and its pieces certified so far partition [0, 1], and every piece end is an evaluated
+    parameter: the list starts as the whole [0, 1] of every segment with both ends evaluated
+    (:meth:`whole`); the certified pieces of a level leave it and the others stay (:meth:`keep`;
+    a segment that stops leaves it whole); a piece that stays is replaced by its two halves once
+    its midpoint is evaluated (:meth:`halve`). So when every piece of a segment is certified,
+    every piece of a partition of its [0, 1] is, and it suffices to show that a certified piece is
+    free (steps 2, 4). All pieces of a level have the same width, a power of 1/2, and are kept in
+    (segment, parameter) order, so the first midpoint of a segment found in collision within a
+    level is the earliest along it.
 
     Attributes:
-        t0: Start parameters (k,), increasing.
+        t0: Start parameters (k,), increasing within each segment.
         width: The common width in t.
-        D0: Pair distances at the pieces' starts (k, P) [m].
-        D1: Pair distances at the pieces' ends (k, P) [m].
-        i0: Indices of the start configurations in evaluation order (0: qa, 1: qb, then the
-            midpoints as evaluated) (k,), for the local radii of step 2b.
+        D0: Lower bounds on the pair distances at the pieces' starts (k, P) [m].
+        D1: Lower bounds at the pieces' ends (k, P) [m].
+        i0: Indices of the start configurations in evaluation order (2 j: segment j's start,
+            2 j + 1: its end, then the midpoints as evaluated) (k,), for the local radii of
+            step 2b.
         i1: Indices of the end configurations (k,).
+        seg: The segment of each piece (k,).
         evaluated: Configurations evaluated so far (the next index).
     """
 
@@ -347,57 +435,114 @@ class _Pieces(NamedTuple):
     D1: np.ndarray
     i0: np.ndarray
     i1: np.ndarray
+    seg: np.ndarray
     evaluated: int
 
     @classmethod
-    def whole(cls, D_ends: np.ndarray) -> "_Pieces":
-        """The single piece [0, 1], from the pair distances at qa and qb (2, P)."""
-        return cls(np.array([0.0]), 1.0, D_ends[0:1], D_ends[1:2], np.array([0]), np.array([1]), 2)
+    def whole(cls, D_starts: np.ndarray, D_ends: np.ndarray | None = None) -> "_Pieces":
+        """The piece [0, 1] of each segment, from the lower bounds at its start and end (s, P)
+        each; with one argument (2, P): one segment, its start and end."""
+        if D_ends is None:
+            D_starts, D_ends = D_starts[0:1], D_starts[1:2]
+        s = D_starts.shape[0]
+        k = np.arange(s)
+        return cls(np.zeros(s), 1.0, D_starts, D_ends, 2 * k, 2 * k + 1, k, 2 * s)
 
     def keep(self, mask: np.ndarray) -> "_Pieces":
         """The pieces where ``mask`` (k,) is True."""
         return _Pieces(self.t0[mask], self.width, self.D0[mask], self.D1[mask], self.i0[mask],
-                       self.i1[mask], self.evaluated)
+                       self.i1[mask], self.seg[mask], self.evaluated)
 
-    def too_short(self, span: float, min_length: float) -> bool:
-        """Step 5: True when the pieces are shorter than ``min_length``, which stops the check.
+    def too_short(self, span: np.ndarray | float, min_length: float) -> np.ndarray:
+        """Step 5: (k,) True for the pieces shorter than ``min_length``, which stops their
+        segment's check.
 
-        A piece's length in the max-abs joint norm is span * width, span = max_j |dq_j| (finite
-        by step 0). Level l (l = 0, 1, ...) holds at most 2^l pieces of width 2^-l, and its failing
-        pieces are bisected only when span 2^-l >= min_length. So if L is the last level bisected,
-        2^L <= span / min_length, and at most 1 + 2 + ... + 2^L = 2^(L+1) - 1
-        <= 2 span / min_length - 1 midpoints are queried in all: the check terminates for any
-        min_length > 0 (``min_length`` <= 0 is not refused, and then a segment that grazes an
-        obstacle is bisected for ever).
+        A piece's length in the max-abs joint norm is span * width, span = max_j |dq_j| of its
+        segment (finite by step 0). Level l (l = 0, 1, ...) holds at most 2^l pieces of a segment,
+        of width 2^-l, and its failing pieces are bisected only when span 2^-l >= min_length. So
+        if L is the last level bisected, 2^L <= span / min_length, and at most
+        1 + 2 + ... + 2^L = 2^(L+1) - 1 <= 2 span / min_length - 1 midpoints are queried for the
+        segment: the check terminates for any min_length > 0 (:func:`certify_segments` refuses
+        min_length <= 0).
         """
-        return span * self.width < min_length
+        return np.asarray(span)[self.seg] * self.width < min_length
 
     def halve(self, Dm: np.ndarray) -> "_Pieces":
-        """Every piece replaced by its two halves [t0, tm] and [tm, t0 + width], in segment
-        order, from the pair distances Dm (k, P) at the midpoints tm = t0 + width / 2."""
-        half = self.width / 2
-        im = np.arange(self.evaluated, self.evaluated + self.t0.size)
-        return _Pieces(_interleave(self.t0, self.t0 + half), half,
-                       _interleave(self.D0, Dm), _interleave(Dm, self.D1),
-                       _interleave(self.i0, im), _interleave(im, self.i1),
-                       self.evaluated + self.t0.size)
+        """Every piece replaced by its two halves [t0, tm] and [tm, t0 + width], in order, from
+        the lower bounds Dm (k, P) at the midpoints tm = t0 + width / 2."""
+        return self.split(1, Dm)
+
+    def split_points(self, levels: int) -> np.ndarray:
+        """The parameters (k, 2^levels - 1) that cut every piece into 2^levels equal pieces:
+        t0 + j width / 2^levels, j = 1 .. 2^levels - 1. Every parameter of the work list is a
+        multiple of the current width, a power of 1/2, so these are exact dyadic rationals (no
+        rounding: the pieces' ends are exactly the parameters evaluated)."""
+        c = 2 ** levels
+        return self.t0[:, None] + np.arange(1, c)[None, :] * (self.width / c)
+
+    def split(self, levels: int, Dm: np.ndarray) -> "_Pieces":
+        """Every piece cut into 2^levels equal pieces (``levels`` bisection levels at once), in
+        order, from the lower bounds Dm (k (2^levels - 1), P) at :meth:`split_points`, piece by
+        piece. The partition of step 1 is preserved: each piece is replaced by pieces that
+        partition it, whose ends are its own ends and the evaluated points."""
+        k, c = self.t0.size, 2 ** levels
+        P = self.D0.shape[1]
+        nodes_D = np.concatenate([self.D0[:, None], Dm.reshape(k, c - 1, P), self.D1[:, None]],
+                                 axis=1)  # (k, c + 1, P)
+        im = self.evaluated + np.arange(k * (c - 1)).reshape(k, c - 1)
+        nodes_i = np.concatenate([self.i0[:, None], im, self.i1[:, None]], axis=1)
+        w = self.width / c
+        t0 = (self.t0[:, None] + np.arange(c)[None, :] * w).reshape(-1)
+        return _Pieces(t0, w, nodes_D[:, :-1].reshape(-1, P), nodes_D[:, 1:].reshape(-1, P),
+                       nodes_i[:, :-1].reshape(-1), nodes_i[:, 1:].reshape(-1),
+                       np.repeat(self.seg, c), self.evaluated + k * (c - 1))
+
+
+#: Most bisection levels evaluated at once (:func:`_lookahead`).
+MAX_LOOKAHEAD = 3
+
+
+def _lookahead(source: LowerBoundSource, pieces: _Pieces, bound: DisplacementBound,
+               abs_dq: np.ndarray, slack: np.ndarray) -> int:
+    """How many bisection levels to evaluate at once for the failing pieces of a level.
+
+    One for sources whose cost per configuration does not fall with the batch (an exact
+    backend). For sources that batch well (the closed forms: a fifth of the cost per
+    configuration at 64 configurations than at 4), the levels the median piece still needs:
+    a piece whose ends' bounds sum to S_p against a bound B_p certifies, for every pair, once
+    B_p halves below S_p, which takes about log2(max_p B_p / S_p) levels (B_p is linear in the
+    piece's width); between 1 and :data:`MAX_LOOKAHEAD`. Only the number of configurations
+    evaluated changes with it, never which pieces are certified by the rule.
+    """
+    if not source.batches_well or not pieces.D0.shape[1]:
+        return 1
+    B = bound.pair_bounds(abs_dq[pieces.seg] * pieces.width + slack[pieces.seg])
+    S = pieces.D0 + pieces.D1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.where(S > 0, B / S, np.inf).max(axis=1)
+    need = need[np.isfinite(need)]
+    if not need.size:
+        return 1
+    return int(np.clip(np.ceil(np.log2(max(float(np.median(need)), 1.0))), 1, MAX_LOOKAHEAD))
 
 
 def _certify_level(pieces: _Pieces, h: np.ndarray, bound: DisplacementBound, tol: float,
                    retry: _PieceRadii | _WholeSegmentRadii | None) -> np.ndarray:
-    """Steps 2 and 2b of :func:`certify_segment`: which pieces of a level are certified, (k,) bool.
+    """Steps 2 and 2b of :func:`certify_segments`: which pieces of a level are certified, (k,) bool.
 
     Step 2. A piece [t0, t1] is certified when :func:`cspace_ompl.bounds.certify_segment_pairs`
-    accepts its end distances with B_p(h), h = |Delta| + 2 e: every pair has D_p(t0) > tol,
-    D_p(t1) > tol and
+    accepts the numbers at its ends with B_p(h), h = |Delta| + 2 e. The numbers are lower bounds
+    L_p <= d_p on the true distances (an exact backend's D_p - tol, or closed forms), so the rule
+    is applied with tol = 0: every pair has L_p(t0) > 0, L_p(t1) > 0 and
 
-        D_p(t0) + D_p(t1) - 2 tol > B_p(|Delta| + 2 e).
+        L_p(t0) + L_p(t1) > B_p(|Delta| + 2 e),
 
-    By step 4 (:func:`rounding_slack`) the exact points q(t) of the piece satisfy that rule's
-    hypothesis with c0 = q~(t0), c1 = q~(t1), a = |Delta|; every kind's B_p is at least a linear
-    displacement bound valid within the joint limits (:meth:`DisplacementBound.pair_bounds`),
-    and the motions stay there (step 0). So the rule's claim applies: every configuration of the
-    exact piece is collision-free. All pieces of a level have the same h, so B_p is computed once.
+    the rule's test with tol = 0: its proof reads only d_p >= Da - tol and d_p >= Db - tol at
+    the two ends, which lower bounds satisfy with tol = 0. By step 4 (:func:`rounding_slack`) the
+    exact points q(t) of the piece satisfy that rule's hypothesis with c0 = q~(t0), c1 = q~(t1),
+    a = |Delta|; every kind's B_p is at least a linear displacement bound valid within the joint
+    limits (:meth:`DisplacementBound.pair_bounds`), and the motions stay there (step 0). So the
+    rule's claim applies: every configuration of the exact piece is collision-free.
 
     Step 2b. A piece that fails but whose ends are clear (only there can another bound help) is
     tested again by the same rule with a local bound ``retry.bounds`` (:func:`_local_retry`).
@@ -405,25 +550,27 @@ def _certify_level(pieces: _Pieces, h: np.ndarray, bound: DisplacementBound, tol
 
     Args:
         pieces: The level's pieces.
-        h: |Delta| + 2 e [rad or m] (n,), the same for every piece of the level.
+        h: |Delta| + 2 e [rad or m] per piece (k, n) (or (n,), shared by every piece).
         bound: The configuration-free bound.
-        tol: The backend's absolute error [m].
+        tol: What to subtract from the numbers at the ends [m] (0 for lower bounds).
         retry: The local bound of step 2b, or None.
     """
+    h = np.broadcast_to(np.asarray(h, dtype=np.float64), (pieces.t0.size, bound.R.shape[1]))
     ok = certify_segment_pairs(pieces.D0, pieces.D1, bound.pair_bounds(h), tol)
     if retry is not None:
         again = np.flatnonzero(~ok & segment_ends_clear(pieces.D0, pieces.D1, tol))
         if again.size:
             ok[again] = certify_segment_pairs(pieces.D0[again], pieces.D1[again],
-                                              retry.bounds(pieces, again, h), tol)
+                                              retry.bounds(pieces, again, h[again]), tol)
     return ok
 
 
 def _local_retry(bound: DisplacementBound, qa: np.ndarray, q_end: np.ndarray, abs_dq: np.ndarray,
                  slack: np.ndarray, cache: DistanceCache | None
                  ) -> _PieceRadii | _WholeSegmentRadii | None:
-    """Step 2b of :func:`certify_segment`: the local bound of :data:`LOCAL_SEGMENT_MODE`, or None
-    (mode ``"off"``, or a bound without local radii).
+    """Step 2b of :func:`certify_segments`: the local bound of :data:`LOCAL_SEGMENT_MODE`, or
+    None (mode ``"off"``, or a bound without local radii). ``qa``, ``q_end``, ``abs_dq`` and
+    ``slack`` are per segment, (s, n) (or (n,) for one segment).
 
     Why a local bound may replace B_p in step 2. Step 2 only uses, for every body point and
     joint j, a bound on dist(p, axis_j) along the straight motions it integrates over: from
@@ -441,9 +588,11 @@ def _local_retry(bound: DisplacementBound, qa: np.ndarray, q_end: np.ndarray, ab
     local = bound.local if LOCAL_SEGMENT_MODE != "off" else None
     if local is None:
         return None
+    n = bound.R.shape[1]
+    qa, q_end = qa.reshape(-1, n), q_end.reshape(-1, n)
     if LOCAL_SEGMENT_MODE == "piece":
         return _PieceRadii(local, qa, q_end, cache)
-    return _WholeSegmentRadii(local, qa, q_end, abs_dq, slack, cache)
+    return _WholeSegmentRadii(local, qa, q_end, abs_dq.reshape(-1, n), slack.reshape(-1, n), cache)
 
 
 class _PieceRadii:
@@ -453,14 +602,15 @@ class _PieceRadii:
     Rl = LocalRadii.radii(min(A(c0), A(c1)), h) and B_p^loc = the ``link`` rule with Rl for the
     offsets h (``LocalRadii.pair_bounds``): valid on the piece's Q by :func:`_local_retry`. One
     forward kinematics per configuration whose axis distances a retried piece needs, computed
-    when first needed (a level's midpoints in one batch; the segment's ends through the cache)
+    when first needed (a level's midpoints in one batch; the segments' ends through the cache)
     and kept for the pieces after it.
     """
 
     def __init__(self, local, qa: np.ndarray, q_end: np.ndarray,
                  cache: DistanceCache | None) -> None:
-        self.local, self.qa, self.q_end, self.cache = local, qa, q_end, cache
-        self.Qs: list[np.ndarray] = [qa, q_end]  # evaluated configurations, by index
+        self.local, self.cache = local, cache
+        self.ends = _interleave(qa, q_end)  # configurations 0 .. 2 s - 1
+        self.Qs: list[np.ndarray] = list(self.ends)  # evaluated configurations, by index
         self.rows: dict[int, int] = {}  # configuration index -> row of self.A
         self.A = np.empty((0, 0, 0))
 
@@ -469,14 +619,14 @@ class _PieceRadii:
         self.Qs.extend(Qm)
 
     def bounds(self, pieces: _Pieces, which: np.ndarray, h: np.ndarray) -> np.ndarray:
-        """B_p^loc (r, P) [m] of the pieces ``which`` (r,) of the level, offsets h (n,)."""
+        """B_p^loc (r, P) [m] of the pieces ``which`` (r,) of the level, offsets h (r, n)."""
         e0, e1 = pieces.i0[which].tolist(), pieces.i1[which].tolist()
         need = sorted(set(e0 + e1).difference(self.rows))
         if need:
-            ends = [k for k in need if k < 2]
-            mids = [self.Qs[k] for k in need if k >= 2]
-            parts = ([_end_axis_distances(self.local, self.qa, self.q_end, self.cache)[ends]]
-                     if ends else [])
+            n_ends = self.ends.shape[0]
+            ends = [k for k in need if k < n_ends]
+            mids = [self.Qs[k] for k in need if k >= n_ends]
+            parts = [_axis_distances_cached(self.local, self.ends[ends], self.cache)] if ends else []
             if mids:
                 parts.append(self.local.axis_distances(np.stack(mids)))
             self.rows.update((k, self.A.shape[0] + r) for r, k in enumerate(need))
@@ -486,7 +636,7 @@ class _PieceRadii:
 
 
 class _WholeSegmentRadii:
-    """Step 2b, mode ``"whole"``: the local radii of the whole segment, reused by every piece.
+    """Step 2b, mode ``"whole"``: the local radii of a whole segment, reused by its pieces.
 
     Rw = LocalRadii.radii(min(A(qa), A(qb)), |dq| + 2 e) holds on the Q of the whole segment
     (:func:`_local_retry` with the single piece [0, 1]), which contains every piece's Q. The
@@ -499,33 +649,37 @@ class _WholeSegmentRadii:
                  slack: np.ndarray, cache: DistanceCache | None) -> None:
         self.local, self.qa, self.q_end, self.cache = local, qa, q_end, cache
         self.abs_dq, self.slack = abs_dq, slack
-        self.B: np.ndarray | None = None  # (2, P): B^loc(|dq|) and B^loc(2 e)
+        self.B: dict[int, np.ndarray] = {}  # segment -> (2, P): B^loc(|dq|) and B^loc(2 e)
 
     def add(self, Qm: np.ndarray) -> None:
-        """Nothing to record: the bound only reads the segment's ends."""
+        """Nothing to record: the bound only reads the segments' ends."""
 
     def bounds(self, pieces: _Pieces, which: np.ndarray, h: np.ndarray) -> np.ndarray:
-        """B_p^loc (P,) [m] shared by every piece of the level (``which`` and h unused)."""
-        if self.B is None:
-            A_ends = _end_axis_distances(self.local, self.qa, self.q_end, self.cache)
-            Rw = self.local.radii(np.minimum(A_ends[0], A_ends[1])[None], self.abs_dq + self.slack)
-            self.B = self.local.pair_bounds_with(np.concatenate([Rw, Rw]),
-                                                 np.stack([self.abs_dq, self.slack]))
-        return pieces.width * self.B[0] + self.B[1]
+        """B_p^loc (r, P) [m] of the pieces ``which`` (h unused: each piece's is its segment's
+        bound scaled to the level's width)."""
+        segs = pieces.seg[which]
+        for k in set(segs.tolist()).difference(self.B):
+            A_ends = _axis_distances_cached(self.local, np.stack([self.qa[k], self.q_end[k]]),
+                                            self.cache)
+            Rw = self.local.radii(np.minimum(A_ends[0], A_ends[1])[None],
+                                  self.abs_dq[k] + self.slack[k])
+            self.B[k] = self.local.pair_bounds_with(np.concatenate([Rw, Rw]),
+                                                    np.stack([self.abs_dq[k], self.slack[k]]))
+        B = np.stack([self.B[k] for k in segs.tolist()])
+        return pieces.width * B[:, 0] + B[:, 1]
 
 
-def _end_axis_distances(local, qa: np.ndarray, qb: np.ndarray,
-                        cache: DistanceCache | None) -> np.ndarray:
-    """Axis distances A (2, G, n) at the segment's ends (``LocalRadii.axis_distances``),
-    through the cache."""
-    rows = [cache.get_aux(q) if cache is not None else None for q in (qa, qb)]
+def _axis_distances_cached(local, Q: np.ndarray, cache: DistanceCache | None) -> np.ndarray:
+    """Axis distances A (m, G, n) at configurations Q (``LocalRadii.axis_distances``), through
+    the cache."""
+    rows = [cache.get_aux(q) if cache is not None else None for q in Q]
     missing = [i for i, r in enumerate(rows) if r is None]
     if missing:
-        A = local.axis_distances(np.stack([(qa, qb)[i] for i in missing]))
+        A = local.axis_distances(Q[missing])
         for k, i in enumerate(missing):
             rows[i] = A[k]
             if cache is not None:
-                cache.put_aux((qa, qb)[i], A[k])
+                cache.put_aux(Q[i], A[k])
     return np.stack(rows)  # type: ignore[arg-type]
 
 
@@ -642,6 +796,7 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["DiscreteResult", "DistanceCache", "SegmentReason", "SegmentResult", "certify_segment", "check_ends",
+__all__ = ["DiscreteResult", "DistanceCache", "SegmentReason", "SegmentResult", "certify_segment",
+           "certify_segments", "check_ends",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
            "rounding_slack", "segment_points"]

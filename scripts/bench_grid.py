@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Benchmark: uniform-grid certification of the seed's 2R arm, for each displacement bound.
 
-For a 512 x 512 grid (``--resolution``) it reports, per bound (global, joint, link): build time,
+For a 512 x 512 grid (``--resolution``) it reports, per bound (global, joint, link without and
+with the local radii of cells that the configuration-free bound leaves UNKNOWN): build time,
 cells per second, certified FREE / OCCUPIED / UNKNOWN fractions, and the FREE fraction against the
 true free fraction (Monte Carlo, ``--samples`` uniform configurations checked with the exact
 backend). The baseline in the same run is the raw exact-distance throughput of the backend over the
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from cspace_ompl.distance import ExactDistance
-from cspace_ompl.maps.cells import make_certifier
+from cspace_ompl.maps.cells import Certifier, make_certifier
 from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.versions import library_versions
 
@@ -62,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", type=int, default=512, help="cells per joint (default 512)")
     ap.add_argument("--samples", type=int, default=200_000, help="Monte Carlo samples (default 200k)")
     ap.add_argument("--backend", default=None, help="planar (default when available) or coal")
-    ap.add_argument("--bounds", default="global,joint,link", help="comma-separated bound kinds")
+    ap.add_argument("--bounds", default="global,joint,link-nolocal,link",
+                    help="comma-separated bound kinds (link-nolocal: link without local radii)")
     ap.add_argument("--repeat", type=int, default=1, help="timing repetitions (best is kept)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", dest="json_out", default=None, help="write the results as JSON here")
@@ -95,7 +97,9 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = []
     for kind in args.bounds.split(","):
-        cert = make_certifier(robot, scene, kind, backend)
+        cert = make_certifier(robot, scene, kind.split("-")[0], backend)
+        if kind.endswith("-nolocal"):  # the link bound without local radii: the baseline
+            cert = Certifier(cert.distance, cert.bound, local=False)
         t_build, grid = best_time(lambda: UniformGrid.build(cert, N), args.repeat)
         vf = grid.volume_fractions()
         # The certified free set is inside the true free set, so this ratio is at most 1

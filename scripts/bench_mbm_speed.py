@@ -55,15 +55,17 @@ class Row:
 
 
 # ------------------------------------------------------------------------------ the baseline
-def baseline_plan(problem, exact: ExactDistance, *, time_limit: float, seed: int,
+def baseline_plan(problem, *, time_limit: float, seed: int,
                   fraction: float = 0.01) -> tuple[bool, np.ndarray | None]:
     """The plain user's RRTConnect with a collision-only Python ``isValid`` and OMPL's own
-    discrete motion validator at ``fraction`` of the space's extent."""
+    discrete motion validator at ``fraction`` of the space's extent. The collision model (robot
+    geometry, the scene's obstacles, the robot-obstacle pairs and the self pairs the SRDF
+    leaves) is built inside the call, as a user's script builds it for each problem."""
     import pinocchio as pin
     from ompl import base as ob, geometric as og, util as ou
 
     robot = problem.robot
-    backend = exact.backend  # its GeometryModel holds exactly the SRDF-filtered pairs
+    backend = ExactDistance(robot, problem.scene, "coal").backend  # the model and its pairs
     model, data = robot.model, robot.model.createData()
     gm, gd = backend.geom_model, pin.GeometryData(backend.geom_model)
     q_full = robot.q_fixed.copy()
@@ -157,9 +159,9 @@ def one_run(set_name: str, p, exact: ExactDistance, mode: str, seed: int, limit:
     certified = None
     note = ""
     if mode == "baseline":
-        found, path = baseline_plan(p, exact, time_limit=limit, seed=seed)
+        found, path = baseline_plan(p, time_limit=limit, seed=seed)
     elif mode == "baseline_fine":
-        found, path = baseline_plan(p, exact, time_limit=limit, seed=seed, fraction=0.001)
+        found, path = baseline_plan(p, time_limit=limit, seed=seed, fraction=0.001)
     elif mode == "certified":
         res = plan(p, time=limit, seed=seed)
         found, path = res.found, res.path

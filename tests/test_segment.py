@@ -172,7 +172,8 @@ def test_reasons_are_strings():
     assert str(SegmentReason.LIMITS) == "outside the joint limits"
     assert {r.value for r in SegmentReason} == {
         "certified", "start in collision", "end in collision", "collision at a bisection point",
-        "uncertifiable below min_length", "non-finite configuration", "outside the joint limits"}
+        "uncertifiable below min_length", "non-finite configuration", "outside the joint limits",
+        "time limit reached"}
 
 
 # ====================================================================== the proof's steps
@@ -250,8 +251,7 @@ def test_step2_piece_test_is_the_tested_rule(arm, seed_scene, monkeypatch):
         calls.append(np.ndim(B))
         return certify_segment_pairs(Da, Db, B, tol)
 
-    # Mode "whole" hands the rule one (P,) local bound for all retried pieces, the level test a
-    # (1, P) one: the call shapes tell them apart.
+    # Mode "whole": each level calls the rule once, and once more for its retried pieces.
     monkeypatch.setattr(segment_mod, "LOCAL_SEGMENT_MODE", "whole")
     for local in (False, True):
         bound = DisplacementBound.build(arm, dist.pairs, "link", local=local)
@@ -262,8 +262,8 @@ def test_step2_piece_test_is_the_tested_rule(arm, seed_scene, monkeypatch):
             spied = certify_segment(dist, bound, qa, qb)
         assert plain.certified and plain.queries == 4
         assert spied == SegmentResult(True, None, 4, SegmentReason.CERTIFIED, None)
-        assert calls.count(2) == 3  # one per level: [0, 1], its halves, the last quarters
-        assert (1 in calls) == local  # the retries of step 2b
+        # one per level ([0, 1], its halves, the last quarters), plus the retries of step 2b
+        assert len(calls) == 3 if not local else len(calls) > 3
         # A rule that accepts nothing leaves nothing certified.
         with monkeypatch.context() as m:
             m.setattr(segment_mod, "certify_segment_pairs",

@@ -82,22 +82,19 @@ class ExactDistance:
 
     def distance_batch(self, Q: np.ndarray) -> np.ndarray:
         """Signed distance [m] (minimum over pairs), (m,)."""
-        fast = getattr(self.backend, "min_distance_batch", None)
-        if fast is not None:  # reads one result per configuration instead of one per pair
-            return fast(Q)
-        D = self.pair_distances_batch(Q)
-        return D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
+        return self.backend.min_distance_batch(Q)
 
-    def in_collision_batch(self, Q: np.ndarray) -> np.ndarray:
+    def in_collision_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
         """Collision verdicts (m,): True when some pair is at distance <= 0 (touching counts;
         a backend's collision-only fast path may differ on exact contact, a set of measure zero).
         A configuration with a non-finite coordinate, or whose distance is NaN, counts as in
-        collision: nothing proves it free."""
+        collision: nothing proves it free. With ``stop_at_first`` the backend may stop at the
+        first configuration in collision (use it to ask whether any collides)."""
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
         finite = np.all(np.isfinite(Q), axis=1)
-        fast = getattr(self.backend, "collision_batch", None)
-        verdict = fast(Q) if fast is not None else ~(self.distance_batch(Q) > 0.0)
-        return np.asarray(verdict, dtype=bool) | ~finite
+        if not finite.all():
+            return ~finite | self.backend.collision_batch(np.where(finite[:, None], Q, 0.0))
+        return np.asarray(self.backend.collision_batch(Q, stop_at_first), dtype=bool)
 
     def link_distances_batch(self, Q: np.ndarray) -> np.ndarray:
         """Per robot geometry: minimum signed distance [m] over the pairs it takes part in, (m, G)."""

@@ -98,6 +98,18 @@ class DistanceBackend(ABC):
             return np.full((Q.shape[0], 0), np.inf)
         return self._pair_distances(Q)
 
+    def min_distance_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Signed distance [m] (minimum over pairs), (m,). Backends that can read the minimum
+        alone override this."""
+        D = self.pair_distances_batch(Q)
+        return D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
+
+    def collision_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
+        """Collision verdicts (m,): some pair at distance <= 0 (NaN counts as a collision).
+        Backends with a cheaper collision-only test override this; ``stop_at_first`` lets them
+        stop at the first configuration in collision (the verdicts after it are then False)."""
+        return ~(self.min_distance_batch(Q) > 0.0)
+
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distance [m] of every pair, (P,), at one configuration q (n,)."""
         return self.pair_distances_batch(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]

@@ -91,6 +91,7 @@ class CoalBackend(DistanceBackend):
         self.pairs = tuple(pairs)
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
+        self._pool = None  # the broad phase of collision_batch, built on first use
         for req in self.geom_data.distanceRequests:
             req.gjk_tolerance = GJK_TOLERANCE
             req.epa_tolerance = GJK_TOLERANCE
@@ -137,12 +138,21 @@ class CoalBackend(DistanceBackend):
         out[:, self.constant_pairs] = self._constant
         return out
 
-    def collision_batch(self, Q: np.ndarray) -> np.ndarray:
-        """Collision verdicts (m,) through ``pin.computeCollisions`` (stops at the first pair).
+    def collision_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
+        """Collision verdicts (m,): any pair at distance <= 0 (coal's collision test).
 
-        About 2x cheaper than a distance query; used by ``ExactDistance.in_collision_batch`` and
-        the exact-mode checker. A verdict, not a certificate: certificates always come from
-        distances. Pairs no planning joint moves count through their stored distance.
+        Through Pinocchio's broad phase (``computeCollisionsInParallel`` over a one-thread
+        ``BroadPhaseManagerPool``: bounding-volume culling of the pairs, then coal's collision
+        test on the rest; a few microseconds per configuration, several times cheaper than
+        ``computeCollisions`` over every pair, which remains for scenes with octrees or
+        half-spaces). About 2-6x cheaper than a distance query; used by
+        ``ExactDistance.in_collision_batch`` and the collision-only checks of planning. A verdict,
+        not a certificate: certificates always come from distances.
+
+        Args:
+            Q: Configurations (m, n).
+            stop_at_first: Stop at the first configuration in collision: the verdicts after it
+                are then meaningless (False), as the caller only asks whether any collides.
         """
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
         self.queries += Q.shape[0]
@@ -152,10 +162,27 @@ class CoalBackend(DistanceBackend):
             return np.ones(Q.shape[0], dtype=bool)
         if self._varying.size == 0:
             return np.zeros(Q.shape[0], dtype=bool)
-        model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         qs = self.robot.to_pin_batch(Q)
+        pool = self._broadphase()
+        if pool is not None:
+            out = pin.computeCollisionsInParallel(1, pool, np.asfortranarray(qs.T), True,
+                                                  bool(stop_at_first))
+            return np.asarray(out, dtype=bool).reshape(Q.shape[0])
+        model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         collide = pin.computeCollisions
         return np.fromiter((collide(model, data, gm, gd, q, True) for q in qs), bool, Q.shape[0])
+
+    def _broadphase(self):
+        """The one-thread broad-phase pool over this backend's geometry and pairs (built on first
+        use), or None when an obstacle is an octree or a half-space (checked pair by pair)."""
+        if self._pool is None:
+            kinds = {type(g.geometry).__name__ for g in self.geom_model.geometryObjects}
+            if kinds & {"OcTree", "Halfspace", "Plane"}:
+                self._pool = False
+            else:
+                self._pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(
+                    self.robot.model, self.geom_model, 1)
+        return self._pool or None
 
     def min_distance_batch(self, Q: np.ndarray) -> np.ndarray:
         """Signed distance [m] (minimum over pairs), (m,), reading one result per configuration.

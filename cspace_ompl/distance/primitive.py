@@ -92,6 +92,16 @@ _ORTHONORMAL_TOL = 1e-12
 SEARCH_STEPS = 6
 
 
+def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Where a first-stage bound ``lo`` below the threshold ``thr`` is worth the closed forms:
+    the refined bound can rise to at most ``lo + reach`` (the true distance is at most the centre
+    point's bound), so refine where that reaches the threshold, or reaches above 0 (then the
+    closed forms can still prove the pair apart, which a caller's verdict needs). An infinite
+    threshold asks for every pair."""
+    top = lo + reach
+    return (lo < thr) & ((top >= thr) | np.isposinf(thr) | ((lo <= 0.0) & (top > 0.0)))
+
+
 class Verdict(IntEnum):
     """Three-way collision verdict of one configuration (stored as int8, values fixed)."""
 
@@ -371,10 +381,14 @@ class PrimitiveBounds:
 
         def refine(rb) -> None:
             if np.ndim(rb) == 0:
-                todo = np.flatnonzero(lo < np.where(self._long, float(rb), -np.inf))
+                thr = np.where(self._long, float(rb), -np.inf)
             else:
                 thr = rb[:, np.maximum(self._flat_cols, 0)].reshape(m, G, Of).transpose(2, 0, 1)
-                todo = np.flatnonzero((lo < thr) & self._long)
+                thr = np.where(self._long, thr, -np.inf)
+            # A refined bound is at most the true distance, itself at most the centre's bound
+            # f - r, i.e. lo + h (+ the allowance): where even that stays below the threshold,
+            # refining cannot reach it and is skipped (unless it can still prove the pair apart).
+            todo = np.flatnonzero(_worth_refining(lo, thr, self._h + 2.0 * allow[:, None]))
             if not todo.size:
                 return
             o = todo // mG
@@ -415,10 +429,10 @@ class PrimitiveBounds:
                 self._store(upper, self._seg_cols, up)
 
         def refine(rb) -> None:
-            if np.ndim(rb) == 0:
-                todo = np.flatnonzero(lo < np.where(self._seg_long, float(rb), -np.inf))
-            else:
-                todo = np.flatnonzero((lo < rb[:, np.maximum(self._seg_cols, 0)]) & self._seg_long)
+            thr = (np.where(self._seg_long, float(rb), -np.inf) if np.ndim(rb) == 0 else
+                   np.where(self._seg_long, rb[:, np.maximum(self._seg_cols, 0)], -np.inf))
+            # As for flat pairs: the exact distance is at most the centres' bound dist - radii.
+            todo = np.flatnonzero(_worth_refining(lo, thr, self._seg_hh + 2.0 * allow[:, None]))
             if not todo.size:
                 return
             aa, ab = self._partner_arrays(Xa, self._obs_a)

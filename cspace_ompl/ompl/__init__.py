@@ -48,7 +48,13 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: CertifiedMap |
             ``map_options``); it must have been built for this robot and scene.
         map_options: How the default map is chosen (:class:`~cspace_ompl.maps.selection.MapOptions`).
         motion: ``"certified"`` (default; the map walk in outer mode), ``"walk"``, ``"discrete"``
-            or a discrete resolution [rad] (:func:`~cspace_ompl.ompl.motion.make_validator`).
+            or a discrete resolution [rad] (:func:`~cspace_ompl.ompl.motion.make_validator`);
+            ``"lazy"`` and ``"auto"`` are for :func:`cspace_ompl.planning.plan`, which certifies
+            and repairs the path a lazy filter lets through (a planner run through this
+            SimpleSetup alone would not). In inner mode on n >= 3 joints, ``"lazy"`` / ``"auto"``
+            without a map or a map method plan without a map: states are checked for collision
+            and the returned path is certified, so every point of it lies in the inner
+            approximation.
         backend: Distance backend (default: the problem's).
         min_length: Shortest sub-segment the certified check still bisects [rad].
         distance: An existing exact distance object for this robot and scene (its backend wins).
@@ -70,15 +76,19 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: CertifiedMap |
     if distance is None:
         distance = ExactDistance(robot, problem.scene, backend or problem.backend)
     bound = DisplacementBound.build(robot, distance.pairs, "link")
-    cmap = map if map is not None else select_map(problem, approx, map_options,
-                                                  backend=distance.name, distance=distance)
+    mapless = (approx == "inner" and motion in ("auto", "lazy") and map is None
+               and map_options.method is None and robot.n >= 3)
+    cmap = map
+    if cmap is None and not mapless:
+        cmap = select_map(problem, approx, map_options, backend=distance.name, distance=distance)
     if cmap is not None:
         check_map_matches(cmap, robot, problem.scene)
-    elif approx != "exact":
+    elif approx != "exact" and not mapless:
         raise PlanningError(f"approx {approx!r} needs a map")
     si = ss.getSpaceInformation()
     read, write = space_converters(space)
-    checker = make_checker(si, approx, distance=distance, cmap=cmap, read=read)
+    checker = make_checker(si, approx if cmap is not None else "exact", distance=distance,
+                           cmap=cmap, read=read)
     validator = make_validator(si, approx, motion, read, write, distance=distance, bound=bound,
                                cmap=cmap, state_valid=checker.valid_q, min_length=min_length)
     ss.setStateValidityChecker(checker)

@@ -20,6 +20,7 @@ OMPL's ``getCheckedMotionCount()`` stays 0 for a Python validator.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -32,14 +33,33 @@ from ..distance import ExactDistance
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..robot import Robot
-from ..segment import DistanceCache, SegmentResult, certify_segment, discrete_steps
+from ..segment import (DistanceCache, SegmentResult, certify_segment, discrete_steps,
+                       ompl_max_extent)
 from .spaces import space_converters
 
 Reader = Callable[[Any], list[float]]
 Writer = Callable[[Sequence[float], Any], None]
 
-#: Motion checks :func:`make_validator` builds.
-MOTIONS = ("certified", "walk", "discrete")
+#: Motion checks :func:`make_validator` builds (``"auto"``: :func:`resolve_motion`).
+MOTIONS = ("auto", "certified", "lazy", "walk", "discrete")
+
+
+def resolve_motion(motion: str | float, approx: str, cmap: CertifiedMap | None) -> str | float:
+    """The motion check ``"auto"`` stands for.
+
+    Outer mode: the map walk. With a map that answers its exact cell walk without distance
+    queries (a complete uniform grid, or any complete map that does not refine): certified
+    motions, whose walk pre-check makes most motions free. Otherwise (exact mode, lazy maps,
+    no map): ``"lazy"``, a cheap collision filter while planning and certification of the path
+    the planner returns (:class:`LazyMotionValidator`).
+    """
+    if motion != "auto":
+        return motion
+    if approx == "outer":
+        return "walk"
+    if cmap is not None and not cmap.refining and cmap.complete:
+        return "certified"
+    return "lazy"
 
 
 class _Validator(ob.MotionValidator):
@@ -215,6 +235,68 @@ class DiscreteMotionValidator(_Validator):
         return True
 
 
+class LazyMotionValidator(_Validator):
+    """A cheap collision filter for planning whose returned path is certified afterwards.
+
+    Motion ``"lazy"`` of :func:`cspace_ompl.planning.plan`: the planner's motions are checked
+    for collision only, at discrete states (OMPL's rule: ``fraction`` of the space's maximum
+    extent between states, the end state first, then the others in bisection order, as OMPL's
+    ``DiscreteMotionValidator`` orders them), all in one batched collision query that stops at
+    the first colliding state. Nothing is certified here: a motion accepted by this filter may
+    still graze an obstacle between its states. ``plan`` certifies every segment of the path the
+    planner returns (:func:`cspace_ompl.segment.certify_segments`) and repairs the segments that
+    fail, so what it returns is certified all the same; only the work moves from the hundreds of
+    motions a planner tries to the few it keeps.
+
+    Args:
+        si: The OMPL space information.
+        distance: The exact distance object (its ``in_collision_batch``).
+        fraction: Spacing of the tested states, a fraction of the space's maximum extent in its
+            own metric (OMPL's default 0.01).
+    """
+
+    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance, *,
+                 fraction: float = 0.01, read: Reader | None = None) -> None:
+        super().__init__(si, distance.robot, read)
+        self.distance = distance
+        self._extent = ompl_max_extent(self.robot)
+        self.fraction = fraction
+        self._wraps = bool(self.robot.wraps.any())
+        self._orders: dict[int, np.ndarray] = {}
+
+    @property
+    def fraction(self) -> float:
+        """Spacing of the tested states, a fraction of the space's maximum extent."""
+        return self._fraction
+
+    @fraction.setter
+    def fraction(self, value: float) -> None:
+        if not value > 0:
+            raise PlanningError(f"the filter's spacing must be positive, got {value!r}")
+        self._fraction = float(value)
+        self._step = self._fraction * self._extent
+
+    def _order(self, k: int) -> np.ndarray:
+        """Parameters of the k states tested on a motion cut into k intervals: 1, then j / k in
+        bisection order."""
+        t = self._orders.get(k)
+        if t is None:
+            t = self._orders[k] = np.array([k] + bisection_order(k), dtype=np.float64) / k
+        return t
+
+    def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
+        qa_arr = np.asarray(qa, dtype=np.float64)
+        qb_arr = np.asarray(qb, dtype=np.float64)
+        dq = self.robot.difference(qa_arr, qb_arr) if self._wraps else qb_arr - qa_arr
+        length = float(np.abs(dq).sum()) if self._wraps else math.sqrt(float(dq @ dq))
+        k = max(1, math.ceil(length / self._step - 1e-12))  # ompl_metric / step
+        t = self._order(k)
+        Q = qa_arr[None, :] + t[:, None] * dq[None, :]
+        Q[0] = qb  # the end state as given
+        self.queries += k
+        return not bool(self.distance.in_collision_batch(Q, stop_at_first=True).any())
+
+
 def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
                    read: Reader, write: Writer, *, distance: ExactDistance,
                    bound: DisplacementBound, cmap: CertifiedMap | None = None,
@@ -225,9 +307,11 @@ def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
     Args:
         si: The OMPL space information.
         approx: ``"inner"``, ``"outer"`` or ``"exact"``.
-        motion: ``"certified"`` (inner / exact: :class:`CertifiedMotionValidator`; outer: the
-            map walk), ``"walk"`` (:class:`MapWalkValidator`), ``"discrete"`` (OMPL's baseline,
-            1% of the space's extent) or a number: discrete checks every that many rad.
+        motion: ``"auto"`` (:func:`resolve_motion`), ``"certified"`` (inner / exact:
+            :class:`CertifiedMotionValidator`; outer: the map walk), ``"lazy"``
+            (:class:`LazyMotionValidator`), ``"walk"`` (:class:`MapWalkValidator`),
+            ``"discrete"`` (OMPL's baseline, 1% of the space's extent) or a number: discrete
+            checks every that many rad.
         read, write: State <-> configuration list for the space in use.
         distance, bound: The exact distance object and the displacement bound of its pairs.
         cmap: The certified map (required for ``outer`` and ``walk``).
@@ -237,7 +321,8 @@ def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
     Raises:
         PlanningError: Unknown motion check, or a walk without a map.
     """
-    walk = motion == "walk" or (approx == "outer" and motion == "certified")
+    motion = resolve_motion(motion, approx, cmap)
+    walk = motion == "walk" or (approx == "outer" and motion in ("certified", "lazy"))
     if walk:
         if cmap is None:
             raise PlanningError("a map walk needs a map (not available in exact mode)")
@@ -246,6 +331,8 @@ def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
     if motion == "certified":
         return CertifiedMotionValidator(si, distance, bound, approx=approx, cmap=cmap,
                                         min_length=min_length, state_valid=state_valid, read=read)
+    if motion == "lazy":
+        return LazyMotionValidator(si, distance, read=read)
     if motion == "discrete" or (isinstance(motion, (int, float)) and not isinstance(motion, bool)):
         res = None if motion == "discrete" else float(motion)
         if res is not None and not res > 0:

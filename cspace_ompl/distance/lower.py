@@ -1,0 +1,155 @@
+"""What a certificate reads at a configuration: certified lower bounds on every pair's distance.
+
+The certified segment check (:mod:`cspace_ompl.segment`) never needs exact distances: its rule
+holds with any numbers L_p(q) <= d_p(q) (the true signed distances). A *lower-bound source*
+evaluates such numbers for a batch of configurations:
+
+* :class:`ExactLowerBounds`: an exact backend's pair distances minus its tolerance
+  (``ExactDistance.tolerance`` bounds the error of every pair distance it returns, so
+  D_p - tol <= d_p);
+* :class:`PrimitiveLowerBounds`: the closed forms of :mod:`.primitive` (already lower bounds on
+  the true distances: nothing is subtracted), evaluated for the whole batch in numpy, with the
+  exact backend asked only for the configurations the closed forms leave undecided, and for
+  small batches, where its per-call cost is lower (``scripts/bench_primitive.py``).
+
+Both also report, per configuration, whether a collision was found there: proved by the closed
+forms' upper bounds (two bodies share a point), or the exact backend's verdict (distance <= 0).
+A collision report only ever makes a check answer "not certified": it is never a certificate.
+:func:`lower_bound_source` picks the source for a robot and scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import ExactDistance
+from .primitive import PrimitiveBounds
+
+#: Batches smaller than this go to the exact backend even when the closed forms support every
+#: pair: numpy's fixed cost per call (about a hundred small operations) exceeds coal's cost for
+#: a few configurations (scripts/bench_primitive.py: 0.6x of coal at 4 configurations, 0.25x at
+#: 16, 0.13x at 64-128).
+MIN_PRIMITIVE_BATCH = 6
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Lower bounds at a batch of configurations.
+
+    Attributes:
+        lower: (m, P) L_p(q) <= the true signed distance of pair p at q [m]; -inf where nothing
+            is known.
+        collides: (m,) True where a collision was found at q (proved, or the exact backend's
+            distance <= 0).
+    """
+
+    lower: np.ndarray
+    collides: np.ndarray
+
+
+class ExactLowerBounds:
+    """An exact backend's distances minus its tolerance.
+
+    Args:
+        distance: The exact distance object.
+    """
+
+    def __init__(self, distance: ExactDistance) -> None:
+        self.distance = distance
+        self.robot = distance.robot
+        self.pairs = distance.pairs
+        self.evaluated = 0
+
+    #: Its cost per configuration does not fall with the batch.
+    batches_well = False
+
+    def evaluate(self, Q: np.ndarray, need: np.ndarray | float | None = None) -> Evaluation:
+        """L = D - tol and collides = (min_p D_p <= 0) at configurations Q (m, n). ``need`` is
+        ignored (the exact backend evaluates every pair anyway)."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        self.evaluated += Q.shape[0]
+        return _exact(self.distance, Q)
+
+
+def _exact(distance: ExactDistance, Q: np.ndarray) -> Evaluation:
+    D = distance.pair_distances_batch(Q)
+    collides = D.min(axis=1) <= 0.0 if D.shape[1] else np.zeros(Q.shape[0], dtype=bool)
+    return Evaluation(D - float(distance.tolerance), collides)
+
+
+class PrimitiveLowerBounds:
+    """Closed-form lower bounds for whole batches, the exact backend for the rest.
+
+    For a batch of at least :data:`MIN_PRIMITIVE_BATCH` configurations: the closed forms of
+    :class:`~.primitive.PrimitiveBounds` (lower bounds on the true distances, refined where they
+    fall below ``need``), their upper bounds' collision proofs, and for every configuration that
+    neither proves free (every pair's bound > 0) nor proves in collision, the exact backend's
+    D - tol, taken pair by pair where it is larger (both are valid lower bounds, so is their
+    maximum) and its verdict. Smaller batches go to the exact backend alone.
+
+    Args:
+        distance: The exact distance object (robot, scene, pairs and fallback).
+        primitive: Its closed forms (default: built for the same pairs); every pair must be
+            supported (:func:`lower_bound_source` checks).
+    """
+
+    def __init__(self, distance: ExactDistance, primitive: PrimitiveBounds | None = None) -> None:
+        self.distance = distance
+        self.robot = distance.robot
+        self.pairs = distance.pairs
+        self.primitive = primitive or PrimitiveBounds(distance.robot, distance.scene,
+                                                      distance.pairs)
+        if not self.primitive.supported.all():
+            raise ValueError("every pair must be supported by the closed forms")
+        self.evaluated = 0
+        self.exact_fallbacks = 0
+
+    #: Its cost per configuration falls with the batch (certify_segments evaluates several
+    #: bisection levels at once for it).
+    batches_well = True
+
+    def evaluate(self, Q: np.ndarray, need: np.ndarray | float | None = None) -> Evaluation:
+        """Lower bounds and collision reports at configurations Q (m, n).
+
+        Args:
+            Q: Configurations (m, n).
+            need: The value [m] above which a pair's cheap first-stage bound is good enough
+                (scalar, (P,) or (m, P)); None: refine every pair.
+        """
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        m = Q.shape[0]
+        self.evaluated += m
+        if m < MIN_PRIMITIVE_BATCH or not len(self.pairs):
+            return _exact(self.distance, Q)
+        b = self.primitive.bounds(Q, refine_below=np.inf if need is None else need)
+        lower = b.lower
+        collides = (b.upper < 0.0).any(axis=1)
+        undecided = np.flatnonzero(~collides & ~(lower > 0.0).all(axis=1))
+        if undecided.size:
+            self.exact_fallbacks += undecided.size
+            e = _exact(self.distance, Q[undecided])
+            lower[undecided] = np.maximum(lower[undecided], e.lower)
+            collides[undecided] = e.collides
+        return Evaluation(lower, collides)
+
+
+#: Whether :func:`lower_bound_source` uses the closed forms where they support every pair.
+USE_CLOSED_FORMS = True
+
+
+def lower_bound_source(distance: ExactDistance) -> ExactLowerBounds | PrimitiveLowerBounds:
+    """The lower-bound source for ``distance``'s robot and scene: the closed forms when they
+    support every pair (capsule and sphere robots among boxes, cylinders, spheres and capsules)
+    and :data:`USE_CLOSED_FORMS`, else the exact backend."""
+    if not USE_CLOSED_FORMS:
+        return ExactLowerBounds(distance)
+    primitive = PrimitiveBounds(distance.robot, distance.scene, distance.pairs)
+    if len(distance.pairs) and primitive.supported.all():
+        return PrimitiveLowerBounds(distance, primitive)
+    return ExactLowerBounds(distance)
+
+
+__all__ = ["Evaluation", "ExactLowerBounds", "MIN_PRIMITIVE_BATCH", "PrimitiveLowerBounds",
+           "lower_bound_source"]
