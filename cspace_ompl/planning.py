@@ -322,7 +322,8 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     ss.setPlanner(_make_planner(planner, si))
 
     q0, m0 = request.distance.queries, _map_queries(cmap)
-    found, raw, path, planning_time = _solve(ss, read, float(time), simplify, validator, cmap)
+    found, raw, path, planning_time = _solve(ss, read, float(time), simplify, validator, cmap,
+                                             optimize)
     planning_queries = request.distance.queries - q0 + max(0, _map_queries(cmap) - m0)
     mhash = cmap.content_hash() if cmap is not None else None
     if not found:
@@ -408,12 +409,22 @@ def _certify_lazy_path(problem: Any, request: _Request, raw: np.ndarray, path: n
     # A segment of a detour planned with the fine filter that still fails gets a detour with
     # certified motions (slower, never fails certification): levels[i] counts per segment.
     levels = [0] * len(results)
+    def clearance(q: np.ndarray) -> float:
+        entry = cache.get(q)
+        if entry is None:
+            ev = tools.source.evaluate(q[None])
+            entry = (ev.lower[0], bool(ev.collides[0]))
+        row, collides = entry
+        return -math.inf if collides else float(row.min()) if row.size else math.inf
+
     while not all(r.certified for r in results):
         i = next(k for k, r in enumerate(results) if not r.certified)
+        # The detour's ends: the failing segment's, moved outwards past waypoints too close to
+        # an obstacle to anchor a certified motion (the start and the goal stay).
         lo, hi = i, i + 1
-        if results[i].reason == SegmentReason.START and lo > 0:
-            lo -= 1  # waypoint i itself cannot be certified: go round it
-        if results[i].reason == SegmentReason.END and hi < path.shape[0] - 1:
+        while lo > 0 and clearance(path[lo]) < ANCHOR_CLEARANCE:
+            lo -= 1
+        while hi < path.shape[0] - 1 and clearance(path[hi]) < ANCHOR_CLEARANCE:
             hi += 1
         if _time.monotonic() >= deadline:
             return None, verification_of(results), repairs, (
@@ -433,6 +444,10 @@ def _certify_lazy_path(problem: Any, request: _Request, raw: np.ndarray, path: n
         levels = levels[:lo] + [level] * len(sub) + levels[hi:]
     return path, verification_of(results), repairs, message
 
+
+#: Smallest certified clearance [m] of a waypoint that anchors a detour: a certified motion
+#: leaving a point this close to an obstacle needs pieces far shorter than useful ones.
+ANCHOR_CLEARANCE = 1e-3
 
 #: Spacing of the lazy filter's states in a detour, a fraction of the space's extent: 10x finer
 #: than OMPL's default, at which paths were found clean in practice (the detour is short).
@@ -471,11 +486,13 @@ def _detour(problem: Any, request: _Request, qa: np.ndarray, qb: np.ndarray, dea
     return path if found else None
 
 
-def _solve(ss: Any, read: Any, time: float, simplify: bool, validator: Any, cmap: Any
-           ) -> tuple[bool, np.ndarray | None, np.ndarray | None, float]:
+def _solve(ss: Any, read: Any, time: float, simplify: bool, validator: Any, cmap: Any,
+           optimize: bool = False) -> tuple[bool, np.ndarray | None, np.ndarray | None, float]:
     """Run the planner: ``(found, raw path, returned path, planning time [s])``; with
     ``simplify`` the returned path is the simplified one (the simplifier gets a fifth of
-    ``time`` more, at least 0.1 s).
+    ``time`` more, at least 0.1 s). Without ``optimize`` the planner stops at its first exact
+    solution (anytime planners such as AORRTC would otherwise use the whole limit and leave
+    none for the certification of a lazy path).
 
     The time limit binds the callbacks too: past it the motion validator answers every motion
     invalid and a lazy map stops refining (both sound), so that OMPL, which only checks its
@@ -487,7 +504,15 @@ def _solve(ss: Any, read: Any, time: float, simplify: bool, validator: Any, cmap
     if cmap is not None:
         cmap.deadline = deadline
     try:
-        ss.solve(time)
+        if optimize:
+            ss.solve(time)
+        else:
+            from ompl import base as ob
+
+            ss.setup()
+            ss.solve(ob.plannerOrTerminationCondition(
+                ob.timedPlannerTerminationCondition(time),
+                ob.exactSolnPlannerTerminationCondition(ss.getProblemDefinition())))
         found = bool(ss.haveExactSolutionPath())
         raw = path = None
         if found:

@@ -31,14 +31,11 @@ from typing import Callable
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from cspace_ompl.bench import markdown_table, provenance  # noqa: E402
-from cspace_ompl.distance import ExactDistance  # noqa: E402
-from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict  # noqa: E402
-from cspace_ompl.problem import load_mbm_problem  # noqa: E402
-from cspace_ompl.robot import load_robot  # noqa: E402
+from cspace_ompl.bench import markdown_table, provenance
+from cspace_ompl.distance import ExactDistance
+from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict
+from cspace_ompl.problem import load_mbm_problem
+from cspace_ompl.robot import load_robot
 
 BATCHES = (1, 2, 4, 8, 16, 32, 64, 128)
 #: (label, refine_below [m]) of the lower-bound modes measured.

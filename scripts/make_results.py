@@ -193,9 +193,11 @@ def baseline_check(robot_name: str) -> str:
     robot = load_robot(robot_name)
     name = default_backend_name(robot)
     backend = make_backend(name, robot, Scene(()))
-    collide = getattr(type(backend), "collision_batch", None)
+    from cspace_ompl.distance.base import DistanceBackend
+
+    collide = type(backend).collision_batch
     head = f"The baseline's `isValid` is cspace_ompl's exact-mode check on the `{name}` backend"
-    if collide is None:
+    if collide is DistanceBackend.collision_batch:  # the default: the sign of the distance
         return f"{head}: the exact signed distance (valid when positive), not a collision-only check."
     how = (": Pinocchio's `computeCollisions`, stopping at the first colliding pair"
            if "computeCollisions" in (collide.__doc__ or "") else "")

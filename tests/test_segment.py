@@ -311,3 +311,59 @@ def test_step5_bisection_stops_within_the_midpoint_bound(min_length):
     assert not res.certified and res.reason == SegmentReason.MIN_LENGTH
     midpoints = res.queries - 2
     assert 1 / min_length - 1 <= midpoints <= 2 / min_length - 1
+
+
+# ====================================================================== many segments at once
+def test_certify_segments_gives_each_segment_its_own_answer(arm, seed_scene):
+    """Batching the segments of a path changes nothing a segment is told: certified or not, the
+    reason, the collision found (the pieces of different segments share only their batch)."""
+    from cspace_ompl.distance.lower import ExactLowerBounds
+    from cspace_ompl.segment import certify_segments
+
+    dist = ExactDistance(arm, seed_scene, "planar")
+    bound = DisplacementBound.build(arm, dist.pairs, "link")
+    rng = np.random.default_rng(17)
+    A = rng.uniform(-math.pi, math.pi, (60, 2))
+    B = A + rng.uniform(-1.5, 1.5, (60, 2))
+    together = certify_segments(ExactLowerBounds(dist), bound, A, B)
+    alone = [certify_segment(dist, bound, a, b) for a, b in zip(A, B)]
+    assert [r.certified for r in together] == [r.certified for r in alone]
+    assert [r.reason for r in together] == [r.reason for r in alone]
+    for r, s in zip(together, alone):
+        assert (r.collision_at is None) == (s.collision_at is None)
+        if r.collision_at is not None:
+            np.testing.assert_array_equal(r.collision_at, s.collision_at)
+    assert 10 < sum(r.certified for r in together) < 60
+
+
+def test_split_keeps_the_partition_with_evaluated_ends():
+    """Cutting every piece into 2^levels pieces at once (the look-ahead of sources that batch
+    well) keeps step 1: the pieces partition [0, 1], their ends are evaluated parameters, exact
+    dyadic rationals."""
+    f = lambda t: np.stack([t, 2.0 - t], axis=-1)
+    pieces = _Pieces.whole(f(np.array([0.0, 1.0])))
+    params = {0: 0.0, 1: 1.0}
+    for levels in (2, 1, 3):
+        tm = pieces.split_points(levels).reshape(-1)
+        params.update(zip(range(pieces.evaluated, pieces.evaluated + tm.size), tm))
+        pieces = pieces.split(levels, f(tm))
+        t1 = pieces.t0 + pieces.width
+        assert np.all(np.diff(pieces.t0) > 0) and pieces.width * pieces.t0.size == 1.0
+        np.testing.assert_array_equal(pieces.D0, f(pieces.t0))
+        np.testing.assert_array_equal(pieces.D1, f(t1))
+        assert [params[i] for i in pieces.i0] == pieces.t0.tolist()
+        assert [params[i] for i in pieces.i1] == t1.tolist()
+
+
+def test_a_passed_deadline_certifies_nothing_it_has_not_proved(arm, seed_scene):
+    from cspace_ompl.distance.lower import ExactLowerBounds
+    from cspace_ompl.segment import certify_segments
+
+    dist = ExactDistance(arm, seed_scene, "planar")
+    bound = DisplacementBound.build(arm, dist.pairs, "link")
+    qa, qb = np.array([-1.5, 0.3]), np.array([-0.5, -0.3])  # certified after two levels
+    assert certify_segment(dist, bound, qa, qb).certified
+    late = certify_segments(ExactLowerBounds(dist), bound, qa[None], qb[None], deadline=0.0)[0]
+    assert not late.certified and late.reason == SegmentReason.DEADLINE
+    with pytest.raises(ValueError, match="min_length"):
+        certify_segment(dist, bound, qa, qb, min_length=0.0)

@@ -96,6 +96,16 @@ class ExactDistance:
             return ~finite | self.backend.collision_batch(np.where(finite[:, None], Q, 0.0))
         return np.asarray(self.backend.collision_batch(Q, stop_at_first), dtype=bool)
 
+    def collision_filter_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
+        """Fast collision verdicts (m,) for filters whose answers are certified afterwards (the
+        backend's ``collision_filter_batch``: may miss contacts; non-finite rows count as
+        collisions)."""
+        Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
+        finite = np.all(np.isfinite(Q), axis=1)
+        if not finite.all():
+            return ~finite | self.backend.collision_filter_batch(np.where(finite[:, None], Q, 0.0))
+        return np.asarray(self.backend.collision_filter_batch(Q, stop_at_first), dtype=bool)
+
     def link_distances_batch(self, Q: np.ndarray) -> np.ndarray:
         """Per robot geometry: minimum signed distance [m] over the pairs it takes part in, (m, G)."""
         D = self.pair_distances_batch(Q)

@@ -110,6 +110,12 @@ class DistanceBackend(ABC):
         stop at the first configuration in collision (the verdicts after it are then False)."""
         return ~(self.min_distance_batch(Q) > 0.0)
 
+    def collision_filter_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
+        """Collision verdicts (m,) for filters that never certify (a planner's cheap motion
+        check): backends may answer faster and less reliably than :meth:`collision_batch`; by
+        default the same."""
+        return self.collision_batch(Q, stop_at_first)
+
     def pair_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distance [m] of every pair, (P,), at one configuration q (n,)."""
         return self.pair_distances_batch(np.asarray(q, dtype=np.float64).reshape(1, -1))[0]

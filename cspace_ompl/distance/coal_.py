@@ -139,21 +139,26 @@ class CoalBackend(DistanceBackend):
         return out
 
     def collision_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
-        """Collision verdicts (m,): any pair at distance <= 0 (coal's collision test).
+        """Collision verdicts (m,) through ``pin.computeCollisions`` (every pair, each stopping
+        at contact; the loop stops at the first configuration in collision with
+        ``stop_at_first``, the verdicts after it then False).
 
-        Through Pinocchio's broad phase (``computeCollisionsInParallel`` over a one-thread
-        ``BroadPhaseManagerPool``: bounding-volume culling of the pairs, then coal's collision
-        test on the rest; a few microseconds per configuration, several times cheaper than
-        ``computeCollisions`` over every pair, which remains for scenes with octrees or
-        half-spaces). About 2-6x cheaper than a distance query; used by
-        ``ExactDistance.in_collision_batch`` and the collision-only checks of planning. A verdict,
-        not a certificate: certificates always come from distances.
-
-        Args:
-            Q: Configurations (m, n).
-            stop_at_first: Stop at the first configuration in collision: the verdicts after it
-                are then meaningless (False), as the caller only asks whether any collides.
+        About 2x cheaper than a distance query; used by ``ExactDistance.in_collision_batch`` and
+        the exact-mode checker. A verdict, not a certificate: certificates always come from
+        distances. Pairs no planning joint moves count through their stored distance.
         """
+        return self._collisions(Q, stop_at_first, broadphase=False)
+
+    def collision_filter_batch(self, Q: np.ndarray, stop_at_first: bool = False) -> np.ndarray:
+        """Fast collision verdicts (m,) for filters, through Pinocchio's broad phase
+        (``computeCollisionsInParallel`` over a one-thread ``BroadPhaseManagerPool``: bounding
+        volume culling, then coal's test on the rest; several times cheaper than
+        :meth:`collision_batch` on cluttered scenes). Not to be trusted as a verdict: it was
+        seen to miss every contact of a zero-radius capsule (a planar arm's links) with a box.
+        Planning's lazy filter uses it, whose paths are certified from distances afterwards."""
+        return self._collisions(Q, stop_at_first, broadphase=True)
+
+    def _collisions(self, Q: np.ndarray, stop_at_first: bool, broadphase: bool) -> np.ndarray:
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
         self.queries += Q.shape[0]
         if not self.pairs:
@@ -163,18 +168,24 @@ class CoalBackend(DistanceBackend):
         if self._varying.size == 0:
             return np.zeros(Q.shape[0], dtype=bool)
         qs = self.robot.to_pin_batch(Q)
-        pool = self._broadphase()
+        pool = self._broadphase() if broadphase else None
         if pool is not None:
             out = pin.computeCollisionsInParallel(1, pool, np.asfortranarray(qs.T), True,
                                                   bool(stop_at_first))
             return np.asarray(out, dtype=bool).reshape(Q.shape[0])
         model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         collide = pin.computeCollisions
-        return np.fromiter((collide(model, data, gm, gd, q, True) for q in qs), bool, Q.shape[0])
+        out = np.zeros(Q.shape[0], dtype=bool)
+        for k, q in enumerate(qs):
+            out[k] = collide(model, data, gm, gd, q, True)
+            if out[k] and stop_at_first:
+                break
+        return out
 
     def _broadphase(self):
         """The one-thread broad-phase pool over this backend's geometry and pairs (built on first
-        use), or None when an obstacle is an octree or a half-space (checked pair by pair)."""
+        use), or None when an obstacle is an octree or a half-space (:meth:`collision_batch`'s
+        loop then serves the filter too)."""
         if self._pool is None:
             kinds = {type(g.geometry).__name__ for g in self.geom_model.geometryObjects}
             if kinds & {"OcTree", "Halfspace", "Plane"}:

@@ -26,8 +26,8 @@ from ..distance import ExactDistance
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..maps.selection import MapOptions, check_map_matches, select_map
-from .motion import (MOTIONS, CertifiedMotionValidator, DiscreteMotionValidator, MapWalkValidator,
-                     make_validator)
+from .motion import (MOTIONS, CertifiedMotionValidator, DiscreteMotionValidator,
+                     LazyMotionValidator, MapWalkValidator, make_validator, resolve_motion)
 from .spaces import make_converters, make_space, space_converters, space_layout
 from .validity import APPROXIMATIONS, ExactChecker, InnerChecker, OuterChecker, make_checker
 
@@ -87,8 +87,9 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: CertifiedMap |
         raise PlanningError(f"approx {approx!r} needs a map")
     si = ss.getSpaceInformation()
     read, write = space_converters(space)
+    motion = resolve_motion(motion, approx, cmap)
     checker = make_checker(si, approx if cmap is not None else "exact", distance=distance,
-                           cmap=cmap, read=read)
+                           cmap=cmap, read=read, fast=motion == "lazy")
     validator = make_validator(si, approx, motion, read, write, distance=distance, bound=bound,
                                cmap=cmap, state_valid=checker.valid_q, min_length=min_length)
     ss.setStateValidityChecker(checker)
@@ -124,6 +125,6 @@ def path_to_array(ss: Any, path: Any) -> np.ndarray:
 
 
 __all__ = ["APPROXIMATIONS", "CertifiedMotionValidator", "DiscreteMotionValidator", "ExactChecker",
-           "InnerChecker", "MOTIONS", "MapWalkValidator", "OuterChecker", "install",
+           "InnerChecker", "LazyMotionValidator", "MOTIONS", "MapWalkValidator", "OuterChecker", "install",
            "make_checker", "make_converters", "make_space", "make_validator", "path_to_array",
            "set_state", "space_converters"]

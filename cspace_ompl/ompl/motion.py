@@ -294,7 +294,7 @@ class LazyMotionValidator(_Validator):
         Q = qa_arr[None, :] + t[:, None] * dq[None, :]
         Q[0] = qb  # the end state as given
         self.queries += k
-        return not bool(self.distance.in_collision_batch(Q, stop_at_first=True).any())
+        return not bool(self.distance.collision_filter_batch(Q, stop_at_first=True).any())
 
 
 def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,

@@ -70,15 +70,17 @@ class _Checker(ob.StateValidityChecker):
 
 class ExactChecker(_Checker):
     """Valid iff the exact backend finds no collision (one query per call; coal answers it with
-    a collision-only check that stops at the first colliding pair)."""
+    a collision-only check that stops at the first colliding pair). With ``fast`` the backend's
+    collision filter answers instead (``ExactDistance.collision_filter_batch``: cheaper, may
+    miss contacts): for planners whose paths are certified afterwards (motion ``"lazy"``)."""
 
     mode = "exact"
 
     def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
-                 read: Reader | None = None) -> None:
+                 read: Reader | None = None, fast: bool = False) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
-        self._collides = distance.in_collision_batch
+        self._collides = distance.collision_filter_batch if fast else distance.in_collision_batch
 
     def valid_q(self, q: Sequence[float]) -> bool:
         return not bool(self._collides(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
@@ -143,7 +145,7 @@ class OuterChecker(_MapChecker):
 
 def make_checker(si: "ob.SpaceInformation", approx: str, *,
                  distance: ExactDistance | None = None, cmap: CertifiedMap | None = None,
-                 read: Reader | None = None) -> _Checker:
+                 read: Reader | None = None, fast: bool = False) -> _Checker:
     """The checker of one approximation (``"inner"``, ``"outer"`` or ``"exact"``).
 
     Args:
@@ -153,11 +155,12 @@ def make_checker(si: "ob.SpaceInformation", approx: str, *,
         cmap: The certified map (``inner`` / ``outer``).
         read: State -> configuration list (default: for ``si``'s space,
             :func:`~cspace_ompl.ompl.spaces.space_converters`).
+        fast: Exact mode: answer with the backend's collision filter (see :class:`ExactChecker`).
     """
     if approx == "exact":
         if distance is None:
             raise PlanningError("approx 'exact' needs an exact distance object")
-        return ExactChecker(si, distance, read)
+        return ExactChecker(si, distance, read, fast)
     if approx not in APPROXIMATIONS:
         raise PlanningError(f"unknown approximation {approx!r}; valid: {', '.join(APPROXIMATIONS)}")
     if cmap is None:
