@@ -142,6 +142,7 @@ class Robot:
     scene_key: str = ""
     attached_ids: tuple[str, ...] = ()
     self_collision: bool | None = None
+    _solid: Any = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ planning joints
     @property
@@ -186,12 +187,42 @@ class Robot:
         return tuple(out)
 
     def content_hash(self) -> str:
-        """Hash of the robot definition and the planning-joint selection (hex, 16 chars)."""
+        """Hash of the robot definition and the planning-joint selection (hex, 16 chars).
+
+        A robot with triangle-mesh geometries also hashes the fact that its certificates use
+        their convex hulls (:meth:`solid_geometry`): maps certified from the mesh surfaces (before
+        0.3) do not match it. Robots without meshes hash as they always did.
+        """
         h = hashlib.sha256(self.source_hash.encode())
         h.update(repr(self.joint_names).encode())
         h.update(np.asarray(self.q_fixed, dtype=np.float64).tobytes())
         h.update(repr(self.self_pairs).encode())
+        if any(is_mesh(g.geometry) for g in self.geom_model.geometryObjects):
+            h.update(SOLID_MESHES.encode())
         return h.hexdigest()[:16]
+
+    def solid_geometry(self) -> Any:
+        """The collision geometry the distance backends certify: ``geom_model`` with every
+        triangle mesh replaced by its convex hull (:func:`mesh_hull`), other shapes shared.
+
+        Why. A link mesh bounds a solid, but a distance computed to a mesh is a distance to its
+        surface: an obstacle wholly inside the link is at a positive distance from it. The hull
+        contains the solid (a bounded solid lies in the convex hull of its boundary: every line
+        through one of its points leaves it on both sides, through the boundary), so the hull's
+        distance to any body is at most the solid's, and a body inside the link is inside the
+        hull, at a negative signed distance. On the UR5 and the Panda the hulls are 40-75x
+        cheaper to query than the meshes (coal) and lose about 1 mm of distance on average.
+        Cached for the current ``geom_model`` (a robot fitted to a scene has its own).
+        """
+        cached = self._solid
+        if cached is not None and cached[0] is self.geom_model:
+            return cached[1]
+        gm = pin.GeometryModel(self.geom_model)
+        for k, g in enumerate(self.geom_model.geometryObjects):
+            if is_mesh(g.geometry):
+                gm.geometryObjects[k].geometry = mesh_hull(g.geometry)
+        self._solid = (self.geom_model, gm)
+        return gm
 
     # ------------------------------------------------------------------ configurations
     def check_configuration(self, q: Any, what: str = "configuration") -> np.ndarray:
@@ -286,6 +317,31 @@ class Robot:
         """Indices (into planning_joints) of the planning joints that move body ``joint_id``."""
         supports = set(self.model.supports[joint_id])
         return tuple(i for i, j in enumerate(self.planning_joints) if j.joint_id in supports)
+
+
+#: What :meth:`Robot.content_hash` adds for robots with meshes (the certificate geometry).
+SOLID_MESHES = "solids: meshes certified as their convex hulls"
+
+
+def is_mesh(shape) -> bool:
+    """True for coal triangle meshes (``BVHModel*``)."""
+    return "BVH" in type(shape).__name__
+
+
+def mesh_hull(shape) -> Any:
+    """The convex hull of a coal triangle mesh, a coal ``Convex`` (Qhull, triangulated facets),
+    or the mesh itself when it has no volume (flat or degenerate: Qhull builds no hull, and a
+    flat mesh has no inside, so its surface is all there is of it).
+
+    The hull's points are mesh vertices (its extreme points), so every bound that reads a mesh's
+    vertices (bounding radii, hull points of bounds.py) holds for the hull too.
+    """
+    work = shape.clone()
+    try:
+        work.buildConvexHull(True, "Qt")
+    except Exception:  # Qhull's error for flat or degenerate point sets
+        return shape
+    return work.convex
 
 
 # ====================================================================== loading

@@ -332,7 +332,9 @@ def test_one_lipschitz_in_translation(ax, ay, bx, by, cx, cy, hx, hy, yaw, vx, v
 # ====================================================================== the backend
 def test_seed_lesson_bug_config(arm2):
     be = PlanarBackend(arm2, seed_scene())
-    assert be.name == "planar" and be.tolerance == 1e-9
+    assert be.name == "planar"
+    # 1e-9 m near the origin, plus 2^-40 per metre of the pairs' coordinates (tolerances.py).
+    assert 1e-9 < be.tolerance < 1e-9 + 2.0 ** -40 * 100
     d = be.pair_distances([math.pi / 2, 0.0])
     # pairs: (link1, box0), (link1, box1), (link2, box0), (link2, box1)
     assert [p.name for p in be.pairs] == ["link1 / box0", "link1 / box1", "link2 / box0", "link2 / box1"]

@@ -344,7 +344,8 @@ def test_planar_tolerance_covers_accepted_out_of_plane_tilts():
         sep = (Dp > 0) & (Dc > 0)
         assert np.max(np.abs(Dp - Dc)[sep]) <= pl.tolerance, (zc, pl.tolerance)
     flat = Scene((planar_box("b", 0.9, 1.2, 0.3, 0.7),), planar=True)
-    assert ExactDistance(robot, flat, "planar").tolerance == 1e-9  # flat scenes: unchanged
+    flat_tol = ExactDistance(robot, flat, "planar").tolerance  # flat scenes: no model error
+    assert 1e-9 < flat_tol < 1e-9 + 2.0 ** -40 * 100
 
 
 # ============================================================================ map files

@@ -9,7 +9,21 @@ and the displacement bounds (:mod:`cspace_ompl.bounds`) can be applied pair by p
 Sign convention: positive = separation distance; zero = touching; negative = in collision. Where
 ``Pair.depth_exact`` is True the negative number is minus the true translational penetration depth
 of two convex solids; elsewhere (triangle meshes) a negative number only says "in collision" and
-nothing downstream may read it as a depth.
+nothing downstream may read it as a depth; and where ``Pair.contact_exact`` is False (a robot mesh,
+certified as its convex hull) not even that: the hull may overlap where the mesh does not.
+
+What the numbers mean: every body is a *solid*. A robot geometry given as a triangle mesh is
+replaced by its convex hull (:meth:`cspace_ompl.robot.Robot.solid_geometry`), which contains the
+solid the mesh bounds (every point of a bounded solid lies on a segment between two points of its
+boundary, hence in the hull of the boundary), so its distance to anything is at most the solid's.
+An obstacle given as a closed mesh is the solid it bounds (:mod:`.solids`: a body wholly inside it
+gets a negative value although it is away from the surface); an open mesh is a thin shell, its
+surface only. So for every pair, with d_p the separation of the two solids (<= 0 when they
+intersect) and tol_p the pair's tolerance (:mod:`.tolerances`),
+
+    d_p >= D_p - tol_p                                                                      (S)
+
+which is all the FREE certificates use (bounds.py, item 3).
 """
 
 from __future__ import annotations
@@ -31,9 +45,11 @@ class Pair:
         a: Robot geometry index (into ``robot.geom_model.geometryObjects``).
         b: Obstacle index (into ``scene.obstacles``), or a robot geometry index when ``self_pair``.
         self_pair: True for robot-robot pairs.
-        depth_exact: True when both bodies are convex solids, so a negative distance is minus the
+            depth_exact: True when both bodies are convex solids, so a negative distance is minus the
             true penetration depth.
         name: ``"<geometry> / <obstacle or geometry>"``, for messages.
+        contact_exact: False when a robot body is a mesh certified as its hull: then a negative
+            distance does not prove a collision (module docstring).
     """
 
     a: int
@@ -41,6 +57,12 @@ class Pair:
     self_pair: bool
     depth_exact: bool
     name: str
+    contact_exact: bool = True
+
+
+def geometry_is_mesh(shape) -> bool:
+    """True for coal triangle meshes (BVH models), which the backends certify as their hulls."""
+    return "BVH" in type(shape).__name__
 
 
 def geometry_is_convex(shape) -> bool:
@@ -53,12 +75,15 @@ def build_pairs(robot: Robot, scene: Scene) -> tuple[Pair, ...]:
     """Robot-obstacle pairs (geometry-major), then the robot's self-collision pairs."""
     geoms = robot.geom_model.geometryObjects
     convex = [geometry_is_convex(g.geometry) for g in geoms]
+    mesh = [geometry_is_mesh(g.geometry) for g in geoms]
     out = []
     for a, g in enumerate(geoms):
         for b, o in enumerate(scene.obstacles):
-            out.append(Pair(a, b, False, convex[a] and o.convex, f"{g.name} / {o.name}"))
+            out.append(Pair(a, b, False, convex[a] and o.convex, f"{g.name} / {o.name}",
+                            not mesh[a]))
     for a, b in robot.self_pairs:
-        out.append(Pair(a, b, True, convex[a] and convex[b], f"{geoms[a].name} / {geoms[b].name}"))
+        out.append(Pair(a, b, True, convex[a] and convex[b], f"{geoms[a].name} / {geoms[b].name}",
+                        not (mesh[a] or mesh[b])))
     return tuple(out)
 
 
@@ -69,10 +94,15 @@ class DistanceBackend(ABC):
         name: Registry name (``"coal"``, ``"fcl"``, ``"planar"``).
         robot, scene: What the distances are between.
         pairs: The pairs, in the order of the columns returned.
-        tolerance: Absolute error bound [m] on each returned distance; certification subtracts it.
+        pair_tolerance: (P,) tol_p [m]: the bound (S) of the module docstring, per pair, scaled
+            with the coordinates (:mod:`.tolerances`); the certificates subtract it.
+        tolerance: max_p tol_p [m] (the backend's base allowance when there are no pairs): an
+            upper bound on the error of every pair distance returned.
     """
 
     name: str = ""
+    #: The backend's allowance [m] at robot scale (the ``base`` of :mod:`.tolerances`).
+    base_tolerance: float = 0.0
     tolerance: float = 0.0
     #: True when the backend's negative distances for convex pairs are exact penetration depths
     #: (analytic). Iterative EPA depths are not: coal 3.0.3 was measured returning -10.02 m for a
@@ -85,6 +115,18 @@ class DistanceBackend(ABC):
         self.scene = scene
         self.pairs = build_pairs(robot, scene)
         self.queries = 0  # configurations evaluated so far (distance queries)
+        self.pair_tolerance = np.zeros(0)
+        self.tolerance = self.base_tolerance
+
+    def set_tolerances(self, tol: np.ndarray) -> None:
+        """Install the per-pair tolerances (P,) [m] (after the pair list is final) and their
+        maximum as ``tolerance``; refuse a scale without room (:func:`.tolerances.check_room`)."""
+        from .tolerances import check_room
+
+        tol = np.asarray(tol, dtype=np.float64).reshape(len(self.pairs))
+        check_room(self.robot, self.scene, tol)
+        self.pair_tolerance = tol
+        self.tolerance = float(tol.max()) if tol.size else float(self.base_tolerance)
 
     @abstractmethod
     def _pair_distances(self, Q: np.ndarray) -> np.ndarray:
@@ -106,3 +148,8 @@ class DistanceBackend(ABC):
     def depth_exact(self) -> np.ndarray:
         """(P,) mask: negative distances of these pairs are true penetration depths."""
         return np.array([p.depth_exact and self.trusts_depth for p in self.pairs], dtype=bool)
+
+    @property
+    def contact_exact(self) -> np.ndarray:
+        """(P,) mask: a distance below -tol_p of these pairs proves the solids intersect."""
+        return np.array([p.contact_exact for p in self.pairs], dtype=bool)

@@ -9,6 +9,18 @@ For triangle meshes a negative result is not a depth (a mesh is a surface), whic
 ``Halfspace`` and ``OcTree``; pairs an allowed-collision matrix allows are dropped and robots
 must carry the scene's attached objects (:mod:`.shapes`).
 
+Solids (:mod:`.base`): robot meshes are measured as their convex hulls
+(``robot.solid_geometry()``; ~75x cheaper than the meshes on the UR5), and pairs with a closed
+obstacle mesh are completed by the inside test of :mod:`.solids` in every query path (pair
+distances, the closest pair, collision verdicts).
+
+Tolerance (:mod:`.tolerances`): tol_p = 1e-6 + 1e-8 S_p + 2^-40 M_p. The 1e-6 m was measured
+against the exact planar backend (below 1e-8 m for primitives at robot scale) and kept two orders
+of magnitude wider; 1e-8 S_p covers GJK's stopping rule, a relative duality gap of
+``GJK_TOLERANCE`` = 1e-9 (the distance it returns exceeds the true one by at most 1e-9 of
+itself: 1e-7 m at 100 m was measured), with a margin of ten; 2^-40 M_p the rounding of
+coordinates of magnitude M_p (the placements of bodies far from the origin).
+
 Cylinders: coal 3.0.3's EPA over-states penetration depths involving a cylinder (checked against
 closed forms and the support-function bound of :mod:`.fcl_`): a sphere of radius 0.1 m centred at
 (0.1, 0.05, 0.12) in a cylinder of radius 0.2 m and length 0.4 m is 0.18 m deep, coal says
@@ -43,11 +55,16 @@ from ..robot import Robot
 from ..scene import CYLINDER, Scene
 from .base import DistanceBackend
 from .shapes import allowed_pairs, check_fitted, coal_shape, obstacle_placement
+from .solids import INSIDE, ClosedMeshes
+from .tolerances import pair_bounds, pair_tolerances
 
 import pinocchio as pin  # noqa: E402
 
 #: GJK / EPA stopping tolerance handed to coal.
 GJK_TOLERANCE = 1e-9
+
+#: Allowance per metre of a pair's span for GJK's relative stopping rule (10 x GJK_TOLERANCE).
+GJK_RELATIVE = 10 * GJK_TOLERANCE
 
 #: coal shapes whose penetration depth coal's EPA gets wrong (module docstring).
 _EPA_UNRELIABLE = ("Cylinder", "Cone")
@@ -56,28 +73,29 @@ _EPA_UNRELIABLE = ("Cylinder", "Cone")
 class CoalBackend(DistanceBackend):
     """Signed pair distances through Pinocchio + coal.
 
-    ``tolerance`` (1e-6 m) bounds the difference between coal's answer and the exact distance; it
-    was measured against the exact planar backend (tests/test_distance.py) to stay below 1e-8 for
-    primitives and is kept two orders of magnitude wider as the certification margin.
+    ``pair_tolerance`` bounds the difference between coal's answer and the solids' distance on the
+    FREE side, per pair (module docstring, Tolerance); ``tolerance`` is its maximum.
 
     Attributes:
         constant_pairs: Indices of the pairs computed once (no planning joint moves them).
     """
 
     name = "coal"
-    tolerance = 1e-6
+    base_tolerance = 1e-6
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         check_fitted(robot, scene)
         super().__init__(robot, scene)
         self.pairs = allowed_pairs(self.pairs, robot, scene)
-        gm = pin.GeometryModel(robot.geom_model)
+        gm = pin.GeometryModel(robot.solid_geometry())
         gm.removeAllCollisionPairs()
         geoms = robot.geom_model.geometryObjects
+        solids = [g.geometry for g in gm.geometryObjects]
         n_robot = len(geoms)
-        for o in scene.obstacles:
+        obstacle_shapes = [coal_shape(o) for o in scene.obstacles]
+        for o, shape in zip(scene.obstacles, obstacle_shapes):
             gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, obstacle_placement(o),
-                                                    coal_shape(o)))
+                                                    shape))
         for p in self.pairs:
             b = p.b if p.self_pair else n_robot + p.b
             gm.addCollisionPair(pin.CollisionPair(p.a, b))
@@ -89,6 +107,10 @@ class CoalBackend(DistanceBackend):
                                       else scene.obstacles[p.b].kind == CYLINDER)
             pairs.append(dataclasses.replace(p, depth_exact=False) if bad and p.depth_exact else p)
         self.pairs = tuple(pairs)
+        self.set_tolerances(pair_tolerances(
+            pair_bounds(robot, scene, self.pairs, solids, obstacle_shapes),
+            self.base_tolerance, GJK_RELATIVE))
+        self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
         for req in self.geom_data.distanceRequests:
@@ -108,33 +130,60 @@ class CoalBackend(DistanceBackend):
         self._varying = np.arange(len(self.pairs))
         if self.constant_pairs.size:
             pin.computeDistances(robot.model, self.data, gm, self.geom_data, robot.q_fixed)
-            self._constant = np.array([self._results[k].min_distance for k in self.constant_pairs])
+            const = np.array([[self._results[k].min_distance for k in range(len(self.pairs))]])
+            if self.closed:
+                self.closed.apply(const, *self._placements(1))
+            self._constant = const[0, self.constant_pairs]
             for k in self.constant_pairs:
                 self.geom_data.deactivateCollisionPair(int(k))
             self._varying = np.setdiff1d(self._varying, self.constant_pairs)
             self._results_varying = [self._results[k] for k in self._varying]
+
+    def _placements(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Buffers (m, G, 3, 3), (m, G, 3) for the robot bodies' placements that the closed-mesh
+        test reads, row 0 filled from the current ``geom_data`` when m == 1."""
+        G = len(self.robot.geom_model.geometryObjects)
+        R, t = np.zeros((m, G, 3, 3)), np.zeros((m, G, 3))
+        if m == 1:
+            self._read_placements(R[0], t[0])
+        return R, t
+
+    def _read_placements(self, R: np.ndarray, t: np.ndarray) -> None:
+        oMg = self.geom_data.oMg
+        for g in self.closed.bodies.tolist():
+            M = oMg[g]
+            R[g], t[g] = M.rotation, M.translation
 
     def _pair_distances(self, Q: np.ndarray) -> np.ndarray:
         model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         qs = self.robot.to_pin_batch(Q)
         m, P = Q.shape[0], len(self.pairs)
         compute, get, fromiter = pin.computeDistances, self._get, np.fromiter
+        closed = bool(self.closed)
+        if closed:
+            R, t = self._placements(m)
         if not self.constant_pairs.size:
             results = self._results
             out = np.empty((m, P))
             for k in range(m):
                 compute(model, data, gm, gd, qs[k])
                 out[k] = fromiter(map(get, results), np.float64, P)
-            return out
-        results = self._results_varying
-        nv = len(results)
-        varying = np.empty((m, nv))
-        for k in range(m):
-            compute(model, data, gm, gd, qs[k])
-            varying[k] = fromiter(map(get, results), np.float64, nv)
-        out = np.empty((m, P))
-        out[:, self._varying] = varying
-        out[:, self.constant_pairs] = self._constant
+                if closed:
+                    self._read_placements(R[k], t[k])
+        else:
+            results = self._results_varying
+            nv = len(results)
+            varying = np.empty((m, nv))
+            for k in range(m):
+                compute(model, data, gm, gd, qs[k])
+                varying[k] = fromiter(map(get, results), np.float64, nv)
+                if closed:
+                    self._read_placements(R[k], t[k])
+            out = np.empty((m, P))
+            out[:, self._varying] = varying
+            out[:, self.constant_pairs] = self._constant
+        if closed:
+            self.closed.apply(out, R, t)
         return out
 
     def collision_batch(self, Q: np.ndarray) -> np.ndarray:
@@ -155,7 +204,18 @@ class CoalBackend(DistanceBackend):
         model, data, gm, gd = self.robot.model, self.data, self.geom_model, self.geom_data
         qs = self.robot.to_pin_batch(Q)
         collide = pin.computeCollisions
-        return np.fromiter((collide(model, data, gm, gd, q, True) for q in qs), bool, Q.shape[0])
+        if not self.closed:
+            return np.fromiter((collide(model, data, gm, gd, q, True) for q in qs), bool, Q.shape[0])
+        # A body inside a closed obstacle mesh touches no triangle: the inside test decides
+        # (:mod:`.solids`; computeCollisions has placed the bodies).
+        out = np.empty(Q.shape[0], dtype=bool)
+        R, t = self._placements(1)
+        for k, q in enumerate(qs):
+            out[k] = collide(model, data, gm, gd, q, True)
+            if not out[k]:
+                self._read_placements(R[0], t[0])
+                out[k] = bool(self.closed.any_inside(R, t)[0])
+        return out
 
     def min_distance_batch(self, Q: np.ndarray) -> np.ndarray:
         """Signed distance [m] (minimum over pairs), (m,), reading one result per configuration.
@@ -176,6 +236,13 @@ class CoalBackend(DistanceBackend):
         if self._varying.size == 0:
             out[:] = floor
             return out
+        closed = bool(self.closed)
+        if closed:
+            R, t = self._placements(Q.shape[0])
         for k in range(Q.shape[0]):
             out[k] = results[compute(model, data, gm, gd, qs[k])].min_distance
+            if closed:
+                self._read_placements(R[k], t[k])
+        if closed:  # a body inside a closed mesh (module docstring of .solids)
+            out = np.where(self.closed.any_inside(R, t), np.minimum(out, INSIDE), out)
         return np.minimum(out, floor)

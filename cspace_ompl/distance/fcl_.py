@@ -51,7 +51,7 @@ body with an axis of the other); then a pattern search over directions that can 
 of (1) (:meth:`FclBackend._refine`). Each direction is tried with both signs, each is a valid
 bound, and a stage runs only for pairs the previous one left short of ``v - T``.
 
-With ``v`` fcl's value and ``T = tolerance`` the value returned for a pair is
+With ``v`` fcl's value and ``T`` = :data:`TOLERANCE` (1e-6 m) the value returned for a pair is
 
 * fcl says separated (``v > 0``) and ``lo >= v - T``, ``lo > 0``: ``v``. Then
   ``v - T <= lo <= sd``: over by at most ``T``, proved.
@@ -88,6 +88,14 @@ of a linear function over triangles is attained at a vertex, so (2) is exact for
 occupied cells, so (1) bounds the distance to that hull (sound, and loose where the robot reaches
 into the hull: there fcl's separation is returned only up to ``T``, which certifies nothing).
 
+Solids and scale. Robot meshes are measured as their convex hulls (``robot.solid_geometry()``,
+:mod:`.base`), pairs with a closed obstacle mesh get the inside test of :mod:`.solids`, and the
+tolerance is per pair, T_p = 1e-6 + 2^-40 M_p (:mod:`.tolerances`): the rule above checks fcl's
+value against the fixed 1e-6, and the bound (1) itself is computed from coordinates of magnitude
+at most M_p, in a few dozen floating-point operations, so it errs by less than 2^-40 M_p: every
+value returned minus T_p is at most the bound (1) in exact arithmetic, hence at most the solids'
+distance.
+
 Cost (``scripts/bench_distance.py``, Panda ``panda_collision``, 197 pairs): python-fcl's own
 queries take ~0.8 ms per configuration from Python; the checks add ~0.6 ms per configuration in
 batches of hundreds, several ms for a single configuration (the pattern search is vectorised over
@@ -113,6 +121,8 @@ from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, MESH, OCTREE, SPHERE, Obstacle, Scene
 from .base import DistanceBackend
 from .shapes import allowed_pairs, check_fitted, coal_shape, quat_to_matrix
+from .solids import ClosedMeshes
+from .tolerances import pair_bounds, pair_tolerances
 
 import fcl  # noqa: E402
 import pinocchio as pin  # noqa: E402
@@ -290,7 +300,7 @@ class FclBackend(DistanceBackend):
     """
 
     name = "fcl"
-    tolerance = TOLERANCE
+    base_tolerance = TOLERANCE
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         check_fitted(robot, scene)
@@ -298,7 +308,8 @@ class FclBackend(DistanceBackend):
         self.pairs = allowed_pairs(self.pairs, robot, scene)
         geoms = robot.geom_model.geometryObjects
         n_robot = len(geoms)
-        shapes = [fcl_shape(g.geometry, g.name) for g in geoms]
+        solids = [g.geometry for g in robot.solid_geometry().geometryObjects]
+        shapes = [fcl_shape(s, g.name) for s, g in zip(solids, geoms)]
         shapes += [obstacle_fcl_shape(o) for o in scene.obstacles]
         self._shapes = shapes
         self._objects = [fcl.CollisionObject(s.geometry, fcl.Transform()) for s in shapes]
@@ -327,6 +338,9 @@ class FclBackend(DistanceBackend):
                 shapes[b].primitive or shapes[b].halfspace is not None)
             pairs.append(dataclasses.replace(p, depth_exact=exact) if exact != p.depth_exact else p)
         self.pairs = tuple(pairs)
+        self.set_tolerances(pair_tolerances(pair_bounds(robot, scene, self.pairs, solids),
+                                            self.base_tolerance, 0.0))
+        self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
         self._body_a = np.array(body_a, dtype=np.int64)
         self._body_b = np.array(body_b, dtype=np.int64)
         self._exact = [p.depth_exact for p in self.pairs]
@@ -519,7 +533,7 @@ class FclBackend(DistanceBackend):
             self._raw(vals[k], dirs[k])
             R_all[k], t_all[k] = self._R, self._t
         vals, dirs = vals.reshape(-1), dirs.reshape(-1, 3)
-        T = self.tolerance
+        T = self.base_tolerance  # the check's own allowance (module docstring, Solids and scale)
         hs = np.tile(self._hs_mask, m)  # closed form (2): exact already
         out = np.where(hs, vals, np.minimum(vals, 0.0))  # else "in collision" only, no depth
         sep = (vals > 0.0) & ~hs
@@ -557,7 +571,10 @@ class FclBackend(DistanceBackend):
         if changed:
             log.debug("fcl: %d of %d separations not confirmed by bound (1)", changed, int(sep.sum()))
         self.clamped += changed
-        return out.reshape(m, P)
+        out = out.reshape(m, P)
+        if self.closed:
+            self.closed.apply(out, R_all, t_all)
+        return out
 
     def raw_pair_distances(self, q: np.ndarray) -> np.ndarray:
         """fcl's own answers (P,) at planning configuration q, before the separating-axis check.

@@ -74,6 +74,7 @@ from ..errors import ConfigError
 from ..robot import Robot
 from ..scene import BOX, CYLINDER, SPHERE, Obstacle, Scene
 from .base import DistanceBackend
+from .tolerances import pair_bounds, pair_tolerances
 
 __all__ = [
     "PlanarBackend",
@@ -414,17 +415,24 @@ class PlanarBackend(DistanceBackend):
     """Exact signed distances for planar arms and disks against 2-D obstacles, vectorised.
 
     Pairs follow :func:`cspace_ompl.distance.base.build_pairs`: link-major robot-obstacle pairs,
-    then self-collision pairs (capsule-capsule). ``tolerance`` = 1e-9 m bounds the rounding error
-    (about 1e-15 m relative to the workspace size), plus, for a scene with obstacles accepted
-    slightly out of the plane, the largest :func:`planar_model_error` (was: assumed within the
-    1e-9, which a tilted obstacle off the plane exceeds 20-fold). Safe to call from several threads at once (scratch buffers are per thread).
+    then self-collision pairs (capsule-capsule). ``pair_tolerance`` per pair:
+    tol_p = 1e-9 + 2^-40 M_p + planar_model_error(o) (:mod:`.tolerances`). The formulas above are
+    closed forms of a few dozen sums, products, square roots and trigonometric functions of
+    coordinates of norm at most M_p (link positions, obstacle centres and half extents, and the
+    obstacle's own stored centre, (min + max) / 2 rounded by up to half an ulp of it), so their
+    rounding is a small multiple of eps M_p, far below 2^-40 M_p; the 1e-9 m is the former
+    absolute allowance (about 1e-15 m of rounding at robot scale, a margin kept for scenes near
+    the origin), and :func:`planar_model_error` the model error of an obstacle accepted slightly
+    out of the plane (a tilted obstacle off the plane exceeds 1e-9 m 20-fold). An absolute 1e-9 m
+    alone was not enough: at x ~ 2^26 m a penetration of 6e-9 m came out as +1.5e-9 m.
+    Safe to call from several threads at once (scratch buffers are per thread).
 
     Raises:
         ConfigError: The robot is not planar, or an obstacle is not representable in 2-D.
     """
 
     name = "planar"
-    tolerance = 1e-9
+    base_tolerance = 1e-9
     trusts_depth = True  # closed-form penetration depths (module docstring)
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
@@ -437,8 +445,10 @@ class PlanarBackend(DistanceBackend):
         self.kind = spec.kind
         self.radius = float(spec.radius)
         self.obstacles = tuple(planar_obstacle(o, source) for o in scene.obstacles)
-        self.tolerance = PlanarBackend.tolerance + max(
-            (planar_model_error(o) for o in scene.obstacles), default=0.0)
+        model_error = [planar_model_error(o) for o in scene.obstacles]
+        base = np.array([0.0 if p.self_pair else model_error[p.b] for p in self.pairs])
+        self.set_tolerances(pair_tolerances(pair_bounds(robot, scene, self.pairs),
+                                            self.base_tolerance + base, 0.0))
         model = robot.model
         geoms = robot.geom_model.geometryObjects
         if spec.kind == "arm":

@@ -76,8 +76,9 @@ logger = logging.getLogger(__name__)
 __all__ = ["WITNESS_TOLERANCE", "Witness", "WitnessDepth", "signed_distance_local",
            "witness_depths", "witness_depths_batch"]
 
-#: Bound [m] on the floating-point error of a witness depth (forward kinematics and the closed
-#: forms below at metre scale are accurate to ~1e-14 m); certifiers subtract at least this.
+#: Bound [m] on the floating-point error of a witness depth near the origin (forward kinematics
+#: and the closed forms below at metre scale are accurate to ~1e-14 m); each pair's tolerance
+#: adds 2^-40 M_p for coordinates of magnitude M_p (:attr:`WitnessDepth.tolerance`).
 WITNESS_TOLERANCE = 1e-9
 
 #: Shape codes. Parameters per code (local frame, axes along local z):
@@ -248,6 +249,11 @@ class WitnessDepth:
         pairs: The pairs.
         supported: (P,) True where both bodies are primitives with closed-form depths.
         cap: (P,) s*_A + s*_B [m]: no witness of the pair can exceed it (module docstring, item 3).
+        tolerance: (P,) [m] the floating-point allowance of each pair's witness depth,
+            WITNESS_TOLERANCE + 2^-40 M_p (M_p the pair's magnitude,
+            :mod:`cspace_ompl.distance.tolerances`: forward kinematics, the world-to-local
+            transforms and the closed forms are a few dozen operations on coordinates of norm at
+            most M_p, each rounding by eps of them); certifiers subtract at least this.
     """
 
     def __init__(self, robot: Robot, scene: Scene, pairs: tuple[Pair, ...] | None = None) -> None:
@@ -288,6 +294,10 @@ class WitnessDepth:
                 pb = self._g_par[self._b[k]] if self._self[k] else self._o_par[self._b[k]]
                 cap[k] = _inradius(int(self._code_a[k]), pa) + _inradius(int(self._code_b[k]), pb)
         self.cap = cap
+        from .tolerances import ROUNDING, pair_bounds
+
+        M = pair_bounds(robot, scene, self.pairs, meshes=False).magnitude  # meshes: no witness
+        self.tolerance = WITNESS_TOLERANCE + ROUNDING * np.where(np.isfinite(M), M, 0.0)
         # Local core segments of every geometry and obstacle.
         self._g_core = np.array([np.stack(_core_local(c, p)) for c, p in gc]).reshape(-1, 2, 3)
         self._o_core = np.array([np.stack(_core_local(c, p)) for c, p in oc]).reshape(-1, 2, 3)
@@ -482,7 +492,8 @@ def witness_depths(robot: Robot, scene: Scene, q: np.ndarray, pair_indices) -> n
     Returns:
         (len(pair_indices),) depth per requested pair, 0 when no witness is found (or the pair
         involves a mesh). A depth w proves: if every point of the pair's bodies moves by at most
-        rho_A, rho_B with w - WITNESS_TOLERANCE > rho_A + rho_B, the bodies still intersect.
+        rho_A, rho_B with w - tol > rho_A + rho_B, the bodies still intersect, tol the pair's
+        :attr:`WitnessDepth.tolerance` (WITNESS_TOLERANCE near the origin).
     """
     ev = _evaluator(robot, scene)
     idx = np.asarray(pair_indices, dtype=np.int64).reshape(-1)

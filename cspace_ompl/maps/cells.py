@@ -17,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bounds import FREE, OCCUPIED, UNKNOWN, DisplacementBound, certified_margin, classify_cells
+from ..bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, LocalRadii, certified_margin,
+                      classify_cells)
 from ..distance import ExactDistance
-from ..distance.witness import WITNESS_TOLERANCE, WitnessDepth
+from ..distance.witness import WitnessDepth
 
 
 class Label(enum.IntEnum):
@@ -76,23 +77,43 @@ class Certifier:
     trusted, closed-form penetration depths). For pairs whose depth is not trusted (coal, fcl,
     meshes) a cell that is still UNKNOWN and whose centre has the pair in collision gets a second
     chance from witness depths (:mod:`cspace_ompl.distance.witness`): OCCUPIED when some pair has
-    w - tol > B_pair, with w the closed-form witness depth at the centre and
-    tol = max(backend tolerance, WITNESS_TOLERANCE) (proof: witness module docstring, items 1-3;
-    the backend distance only selects which pairs to try, so its errors cannot make a label wrong).
+    w - tol_p > B_pair, with w the closed-form witness depth at the centre and
+    tol_p = max(the pair's distance tolerance, its witness tolerance) (proof: witness module
+    docstring, items 1-3; the backend distance only selects which pairs to try, so its errors
+    cannot make a label wrong).
+
+    Tolerances. Every pair p subtracts its own tol_p (``pair_tol``, the backend's
+    ``pair_tolerance``, which scales with the coordinates: :mod:`cspace_ompl.distance.tolerances`);
+    ``tol`` is their maximum (recorded with maps).
+
+    Local radii (bounds.py, item 4). With a ``link`` bound, a cell that the configuration-free
+    bound leaves UNKNOWN is tried again with the local bound B_p^loc = the ``link`` rule with
+    Rl = LocalRadii.radii(A(c), delta) (one forward kinematics at its centre): valid on the
+    cell Box(c, delta), which lies within the joint limits up to the grid's inflation (covered by
+    the prismatic travel's margin, bounds.py ``_prismatic_travel``), and never above B_p (Rl <= R).
+    Each bound is valid on its own, so the labels classify_cells gives with either are
+    certificates; the cell keeps the tighter one's label, margin and promise.
 
     Args:
         distance: The exact distance object (robot + scene + backend).
         bound: The displacement bound (kind ``global`` / ``joint`` / ``link``).
         witnesses: Try witness depths for pairs without trusted depths (default True).
+        local: Use local radii for cells and balls (``link`` bounds only; default True).
+
+    Attributes:
+        local: The :class:`~cspace_ompl.bounds.LocalRadii` (the bound's own when it carries
+            them), or None.
     """
 
     def __init__(self, distance: ExactDistance, bound: DisplacementBound,
-                 witnesses: bool = True) -> None:
+                 witnesses: bool = True, local: bool = True) -> None:
         self.distance = distance
         self.bound = bound
         self.robot = distance.robot
         self.depth_exact = distance.backend.depth_exact
+        self.contact_exact = distance.backend.contact_exact
         self.tol = distance.tolerance
+        self.pair_tol = np.asarray(distance.backend.pair_tolerance, dtype=np.float64)
         self.witness: WitnessDepth | None = None
         self._witness_pairs = np.zeros(len(distance.pairs), dtype=bool)
         if witnesses and not self.depth_exact.all():
@@ -100,7 +121,11 @@ class Certifier:
             self._witness_pairs = ev.supported & ~self.depth_exact
             if self._witness_pairs.any():
                 self.witness = ev
-        self.witness_tol = max(self.tol, WITNESS_TOLERANCE)
+        wtol = self.witness.tolerance if self.witness is not None else 0.0
+        self.witness_tol = np.maximum(self.pair_tol, wtol)
+        self.local: LocalRadii | None = None
+        if local and bound.kind == "link" and len(distance.pairs):
+            self.local = bound.local or LocalRadii(self.robot, bound.R, distance.pairs)
 
     @property
     def queries(self) -> int:
@@ -111,21 +136,42 @@ class Certifier:
         centres = np.asarray(centres, dtype=np.float64).reshape(-1, self.robot.n)
         halves = np.broadcast_to(np.asarray(halves, dtype=np.float64), centres.shape)
         D = self.distance.pair_distances_batch(centres)
-        B = self.bound.pair_bounds(halves)
-        labels = classify_cells(D, B, self.tol, self.depth_exact)
+        B0 = self.bound.pair_bounds(halves)
+        tol = self.pair_tol
+        labels = classify_cells(D, B0, tol, self.depth_exact)
+        B = B0 if self.local is None else self._local_retry(centres, halves, D, B0, labels)
         if self.witness is not None:
             self._witness_occupied(centres, D, B, labels)
-        margin = certified_margin(D, B, self.tol)
+        margin = certified_margin(D, B, tol)
         dmin = D.min(axis=1) if D.shape[1] else np.full(D.shape[0], np.inf)
-        return CellBatch(labels, margin, dmin, self._promise(D, B))
+        # The promise (a refinement order, no certificate) keeps the configuration-free bound:
+        # its rule "halving a box halves B_p" holds for it; the local bound shrinks faster on
+        # large boxes, and ordered by it a 7-D tree spread its queries over large boxes and
+        # certified nothing in 4000 queries (tests/test_tree.py).
+        return CellBatch(labels, margin, dmin, self._promise(D, B0))
+
+    def _local_retry(self, centres: np.ndarray, halves: np.ndarray, D: np.ndarray, B: np.ndarray,
+                     labels: np.ndarray) -> np.ndarray:
+        """The class docstring's local radii for the UNKNOWN cells: labels updated in place; the
+        bounds (m, P) returned with those cells' rows replaced by their local bounds."""
+        rows = np.flatnonzero(labels == UNKNOWN)
+        if rows.size == 0:
+            return B
+        A = self.local.axis_distances(centres[rows])
+        Bl = np.minimum(self.local.pair_bounds(A, halves[rows]), B[rows])
+        labels[rows] = classify_cells(D[rows], Bl, self.pair_tol, self.depth_exact)
+        B = B.copy()
+        B[rows] = Bl
+        return B
 
     def _promise(self, D: np.ndarray, B: np.ndarray) -> np.ndarray:
         """:attr:`CellBatch.promise` (inf when no pair constrains the cell)."""
         if D.shape[1] == 0:
             return np.full(D.shape[0], np.inf)
         with np.errstate(divide="ignore", invalid="ignore"):
-            free = np.where(B > 0, (D - self.tol) / B, np.where(D > self.tol, np.inf, -np.inf))
-            occ = np.where(self.depth_exact[None, :] & (B > 0), (-D - self.tol) / B, -np.inf)
+            tol = self.pair_tol
+            free = np.where(B > 0, (D - tol) / B, np.where(D > tol, np.inf, -np.inf))
+            occ = np.where(self.depth_exact[None, :] & (B > 0), (-D - tol) / B, -np.inf)
         return np.maximum(free.min(axis=1), occ.max(axis=1))
 
     def _witness_occupied(self, centres: np.ndarray, D: np.ndarray, B: np.ndarray,
@@ -136,13 +182,13 @@ class Certifier:
         those with cap - tol > B can certify (witness module, item 3): the rest cost nothing.
         """
         tol = self.witness_tol
-        cand = ((labels == UNKNOWN)[:, None] & self._witness_pairs[None, :] & (D <= self.tol)
+        cand = ((labels == UNKNOWN)[:, None] & self._witness_pairs[None, :] & (D <= self.pair_tol)
                 & (self.witness.cap[None, :] - tol > B))
         rows = np.flatnonzero(cand.any(axis=1))
         if rows.size == 0:
             return
         W = self.witness.depths_batch(centres[rows], cand[rows])
-        occ = np.any(cand[rows] & (W - tol > B[rows]), axis=1)
+        occ = np.any(cand[rows] & (W - tol[None, :] > B[rows]), axis=1)
         labels[rows[occ]] = OCCUPIED
 
 

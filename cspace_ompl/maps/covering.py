@@ -253,8 +253,9 @@ class SampleCovering(CertifiedMap):
         self._recent: list[tuple[list[float], float, int]] = []
         self._wraps = np.array(robot.wraps, dtype=bool)
         self._any_wrap = bool(self._wraps.any())
-        self._tol = float(certifier.tol)
+        self._tol = np.asarray(certifier.pair_tol, dtype=np.float64)  # per pair (cells.Certifier)
         self._depth_exact = np.asarray(certifier.depth_exact, dtype=bool)
+        self._contact_exact = np.asarray(certifier.contact_exact, dtype=bool)
         ext = np.where(self._wraps, math.pi, self.upper - self.lower)
         if bound.kind == "global":
             self.metric, self._p = "l2", 2
@@ -282,7 +283,7 @@ class SampleCovering(CertifiedMap):
             wp &= np.asarray(witness.cap) > certifier.witness_tol
             if wp.any():
                 self._wit_pairs = wp
-        self._wit_tol = float(certifier.witness_tol)
+        self._wit_tol = np.asarray(certifier.witness_tol, dtype=np.float64)
         s = self.weights
         self._scale = s
         span = (self.upper - self.lower) * s
@@ -473,7 +474,7 @@ class SampleCovering(CertifiedMap):
         # witness depths w - witness_tol for pairs in collision whose depth is not trusted.
         depth = np.full((rows.size, P), -np.inf)
         if self._de_idx.size:
-            depth[:, self._de_idx] = -D[rows][:, self._de_idx] - tol
+            depth[:, self._de_idx] = -D[rows][:, self._de_idx] - tol[self._de_idx]
         if witnesses and self._wit_pairs is not None:
             cand = self._wit_pairs[None, :] & (D[rows] <= tol)
             wrows = np.flatnonzero(cand.any(axis=1))
@@ -509,14 +510,14 @@ class SampleCovering(CertifiedMap):
         return np.arange(s, s + k)
 
     def _point_label(self, D: np.ndarray) -> int:
-        """Exact verdict at the sample itself: FREE if every pair is beyond tol, OCCUPIED if some
-        pair is below -tol, else UNKNOWN."""
+        """Exact verdict at the sample itself: FREE if every pair p is beyond tol_p, OCCUPIED if
+        some pair whose negative values prove a contact (``contact_exact``: not a robot mesh
+        measured as its hull) is below -tol_p, else UNKNOWN."""
         if D.size == 0:
             return _FREE
-        dmin = float(D.min())
-        if dmin > self._tol:
+        if bool(np.all(D > self._tol)):
             return _FREE
-        if dmin < -self._tol:
+        if bool(np.any(self._contact_exact & (D < -self._tol))):
             return _OCCUPIED
         return _UNKNOWN
 
@@ -631,7 +632,8 @@ class SampleCovering(CertifiedMap):
         new ball around q) decides. Configurations outside the box are UNKNOWN (no query).
 
         Returns the certified label of q: FREE/OCCUPIED from a ball, or the exact verdict at q
-        itself (FREE when every pair distance exceeds tol, OCCUPIED when one is below -tol).
+        itself (FREE when every pair distance exceeds its tol_p, OCCUPIED when one that proves a
+        contact is below -tol_p).
         """
         x = self._prep_point(q)
         if x is None:
