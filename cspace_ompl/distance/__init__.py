@@ -67,8 +67,15 @@ class ExactDistance:
 
     @property
     def tolerance(self) -> float:
-        """Absolute error bound [m] of the backend's distances."""
+        """Absolute error bound [m] of every pair distance returned: the largest of
+        :attr:`pair_tolerance`."""
         return self.backend.tolerance
+
+    @property
+    def pair_tolerance(self) -> np.ndarray:
+        """(P,) error bound [m] of each pair's distance on the FREE side (it grows with the
+        coordinates: :mod:`.tolerances`); what the certificates subtract pair by pair."""
+        return self.backend.pair_tolerance
 
     @property
     def queries(self) -> int:

@@ -52,6 +52,15 @@ uncertified root certifies it (one query); a lookup that ends in an UNKNOWN leaf
 rho > r_min splits it and certifies its children in one batched query (m configurations), and
 descends again, until its leaf is certified or small. Everything learned stays in the tree.
 
+Scale. A box is split along a joint only when it is at least 2 * FLOOR_ULPS ulps of that
+joint's coordinates wide (:meth:`CellTree._splittable`; ``split="full"``: along every joint), so
+that both halves are genuine, smaller boxes: every branch ends after finitely many splits, at any
+``r_min`` and any coordinates (at x ~ 2^26 m a box 1.5e-8 m wide has a midpoint equal to one of
+its ends, and splitting it again would repeat the same box for ever). ``r_min`` below
+sum_j w_j FLOOR_ULPS ulp_j (the weighted radius of the smallest splittable box) is refused: a
+box with rho > r_min then always has a joint it can be split along, so the guard never leaves a
+box wider than r_min unsplit in a binary tree.
+
 Storage. The tree lives in flat arrays (one row per node: box, volume, label, margin, first
 child, split joint, split value), so :meth:`to_arrays` is a copy and a file round trip is exact.
 
@@ -94,6 +103,9 @@ SPLITS = ("binary", "full")
 
 #: Refinement orders of a budgeted build (module docstring).
 ORDERS = ("promise", "volume")
+
+#: A box is split along a joint only when at least 2 * FLOOR_ULPS ulps wide (module docstring).
+FLOOR_ULPS = 1024
 
 # ====================================================================== the tree
 class CellTree(CertifiedMap):
@@ -190,6 +202,14 @@ class CellTree(CertifiedMap):
             budget = int(budget)
             if budget < 0:
                 raise ConfigError("<argument>", "budget", "must be >= 0 queries")
+        # Scale (module docstring): the smallest half-width split, per joint, and the r_min it allows.
+        self._floor = FLOOR_ULPS * np.spacing(np.maximum(np.abs(self.lower), np.abs(self.upper)))
+        rho_floor = float(self.weights @ self._floor)
+        if r_min < rho_floor:
+            raise ConfigError("<argument>", "r_min",
+                              f"{r_min:g} m is below what these coordinates resolve: a box "
+                              f"{FLOOR_ULPS} ulps wide per joint already moves the robot by "
+                              f"{rho_floor:.3g} m; use r_min >= {rho_floor:.3g} m")
         self.r_min = r_min
         self.split = split
         self.budget = budget
@@ -234,6 +254,7 @@ class CellTree(CertifiedMap):
         self._label_l: list[int] = []
         self._cert_l: list[bool] = []
         self._rho_l: list[float] = []
+        self._split_ok_l: list[bool] = []
         self._mid_l: dict[int, list[float]] = {}
 
     def _grow(self, extra: int) -> None:
@@ -268,7 +289,14 @@ class CellTree(CertifiedMap):
         self._label_l.extend([_UNKNOWN] * k)
         self._cert_l.extend([False] * k)
         self._rho_l.extend((0.5 * (hi - lo) @ self.weights).tolist())
+        self._split_ok_l.extend(self._splittable(lo, hi).any(axis=1).tolist()
+                                if self.split == "binary" else
+                                self._splittable(lo, hi).all(axis=1).tolist())
         return idx
+
+    def _splittable(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(k, n) True where a box may be split along a joint (module docstring, Scale)."""
+        return 0.5 * (hi - lo) >= self._floor
 
     def _create_roots(self) -> None:
         res = self.initial_resolution
@@ -303,7 +331,7 @@ class CellTree(CertifiedMap):
 
     def _needs_split(self, i: int) -> bool:
         return (self._cert_l[i] and self._label_l[i] == _UNKNOWN and self._first_l[i] < 0
-                and self._rho_l[i] > self.r_min)
+                and self._rho_l[i] > self.r_min and self._split_ok_l[i])
 
     def _split(self, nodes: Sequence[int]) -> np.ndarray:
         """Split leaves ``nodes`` and certify all their children in one batch; returns children."""
@@ -312,7 +340,8 @@ class CellTree(CertifiedMap):
         lo, hi = self._lo[nodes], self._hi[nodes]
         b = nodes.shape[0]
         if self.split == "binary":
-            dims = np.argmax(self.weights[None, :] * (hi - lo), axis=1)
+            dims = np.argmax(np.where(self._splittable(lo, hi), self.weights[None, :] * (hi - lo),
+                                      -1.0), axis=1)
             rows = np.arange(b)
             mid = 0.5 * (lo[rows, dims] + hi[rows, dims])
             c_lo = np.repeat(lo, 2, axis=0)
@@ -797,6 +826,8 @@ class CellTree(CertifiedMap):
         self._label_l = self._label[:N].tolist()
         self._cert_l = self._cert[:N].tolist()
         self._rho_l = (0.5 * (self._hi[:N] - self._lo[:N]) @ self.weights).tolist()
+        ok = self._splittable(self._lo[:N], self._hi[:N])
+        self._split_ok_l = (ok.any(axis=1) if self.split == "binary" else ok.all(axis=1)).tolist()
         self._mid_l = {}
         for i in np.flatnonzero((self._first[:N] >= 0) & (self._dim[:N] < 0)).tolist():
             self._mid_l[i] = (0.5 * (self._lo[i] + self._hi[i])).tolist()
