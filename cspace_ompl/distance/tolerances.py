@@ -89,11 +89,11 @@ def shape_radius(shape) -> float:
 def _joint_hop(robot: Robot, data, jid: int, travel: dict[int, float]) -> float:
     """Bound [m] on |liMi[jid].translation| over every configuration within the limits: the
     joint's placement plus, for a prismatic joint, its travel; a joint held fixed moves nothing."""
-    planning = {p.joint_id: p for p in robot.planning_joints}
+    planning = {p.joint_id for p in robot.planning_joints}
     t = float(np.linalg.norm(robot.model.jointPlacements[jid].translation))
     if jid in planning:
         return t + travel.get(jid, 0.0)
-    return float(np.linalg.norm(data.liMi[jid].translation))
+    return float(np.linalg.norm(data.liMi[jid].translation))  # held fixed: data at q_fixed
 
 
 def _travel(robot: Robot) -> dict[int, float]:
@@ -109,16 +109,22 @@ def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
     """One :class:`BodyBall` per robot geometry (``shapes``: the geometries the backend uses,
     default the robot's own).
 
-    The frames above a geometry's first planning joint are held fixed, so that joint's origin o
-    (at a zero value of its own coordinate) is a constant point; every later hop of the chain has
-    a bounded length (:func:`_joint_hop`), the first joint's own travel (prismatic) too, then the
-    geometry placement and the body's radius (:func:`shape_radius`). A geometry no planning joint
-    moves is its own placement at ``robot.q_fixed`` plus its radius.
+    Let q_mid be the middle of the joint box (continuous joints at 0). Along a geometry's chain,
+    the frames before its first revolute planning joint j* only translate, along fixed directions,
+    by the prismatic planning joints among them (every other joint there is held fixed), so j*'s
+    origin o(q) is within sum_m (upper_m - lower_m) / 2 of o(q_mid) over those prismatic m; j*'s
+    own rotation does not move its origin; every later hop has a bounded length
+    (:func:`_joint_hop`); then the geometry placement and the body's radius
+    (:func:`shape_radius`). Without a revolute planning joint the geometry frame itself only
+    translates: centre its origin at q_mid, radius the prismatic half-ranges plus the body's
+    radius. The centre does not move with the limits, so a robot translated far away together
+    with its scene keeps its balls' radii (and the pairs' spans).
     """
     model = robot.model
     data = model.createData()
-    pin.forwardKinematics(model, data, robot.q_fixed)
-    planning = {p.joint_id for p in robot.planning_joints}
+    mid = np.where(robot.wraps, 0.0, 0.5 * (robot.lower + robot.upper))
+    pin.forwardKinematics(model, data, robot.to_pin(mid))
+    planning = {p.joint_id: p for p in robot.planning_joints}
     travel = _travel(robot)
     geoms = robot.geom_model.geometryObjects
     shapes = [g.geometry for g in geoms] if shapes is None else shapes
@@ -126,15 +132,17 @@ def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
     for g, shape in zip(geoms, shapes):
         size = shape_radius(shape)
         chain = list(model.supports[g.parentJoint])
-        first = next((j for j in chain if j in planning), None)
-        if first is None:
+        rev = next((j for j in chain if j in planning and planning[j].kind != PRISMATIC), None)
+        before = chain if rev is None else chain[:chain.index(rev)]
+        radius = sum(0.5 * (planning[j].upper - planning[j].lower) for j in before
+                     if j in planning)
+        if rev is None:
             M = data.oMi[g.parentJoint] * g.placement
-            out.append(BodyBall(np.asarray(M.translation, dtype=np.float64).copy(), size, size))
+            out.append(BodyBall(np.asarray(M.translation, dtype=np.float64).copy(),
+                                radius + size, size))
             continue
-        parent = model.parents[first]
-        o = (data.oMi[parent] * model.jointPlacements[first]).translation
-        radius = travel.get(first, 0.0)
-        radius += sum(_joint_hop(robot, data, j, travel) for j in chain[chain.index(first) + 1:])
+        o = data.oMi[rev].translation
+        radius += sum(_joint_hop(robot, data, j, travel) for j in chain[chain.index(rev) + 1:])
         radius += float(np.linalg.norm(g.placement.translation)) + size
         out.append(BodyBall(np.asarray(o, dtype=np.float64).copy(), radius, size))
     return out
