@@ -344,6 +344,9 @@ class LocalRadii:
         self._sorted = bool(np.all(self._order == np.arange(n)))
         self._unorder = np.argsort(self._order)
         self._rule = _LinkPairRule.build(self.R > 0, pairs)
+        # ball_radii: 1 where a column has planning joints below it in the geometry's chain
+        # (below_sum of the "moves" mask counts them).
+        self._has_below = (self.below_sum((self.R > 0).astype(np.float64)) > 0).astype(np.float64)
 
     def axis_distances(self, C: np.ndarray) -> np.ndarray:
         """A[g, j](c) [m], (m, G, n): a bound on sup_{x in g} dist(p_g(x, c), axis_j(c)).
@@ -418,6 +421,41 @@ class LocalRadii:
         Rl = :meth:`radii` (A, dq) in place of R."""
         dq = np.abs(np.asarray(dq, dtype=np.float64)).reshape(-1, self._n)
         return self.pair_bounds_with(self.radii(A, dq), dq)
+
+    def ball_radii(self, A: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local radii and weights of the weighted-L1 balls of radius rho about the centres c.
+
+        Returns (Rl (m, G, n), u (m, n)) with Rl[g, j] = min(R[g, j], A[g, j](c) + rho) for a
+        revolute j with planning joints below it in g's chain (A[g, j](c) otherwise, R[g, j] for
+        prismatic j) and u_j = max_g Rl[g, j]: Rl holds on the ball
+        E = {q : sum_j u_j |q_j - c_j| < rho} (intersected with the joint box).
+
+        Proof. The class claim holds for any convex Q containing c, with sum_k rho^i[g, k] dq_k
+        replaced by sup_{q in Q} sum_{k in below_g(j)} rho^i[g, k] |q_k - c_k| (that is what its
+        integration along the straight path from c uses; for a box it is the sum). On E that
+        supremum is rho max_{k in below_g(j)} rho^i[g, k] / u_k (a linear function's supremum on
+        a cross-polytope is at a vertex, rho / u_k along one axis). Take rho^i = Rl itself: every
+        Rl[g, k] <= u_k, so the supremum is at most rho, and Rl[g, j] <= A[g, j](c) + rho is
+        the claim's bound; Rl <= R keeps the min. (A joint with u_j = 0 moves no body: E is
+        unbounded along it, which nothing reads.) Then item 2's ``link`` rule with Rl gives
+        coefficient rows coeff_l[p] (:meth:`ball_ratios` reads them), and for q in E,
+        coeff_l[p] @ |q - c| <= rho max_j coeff_l[p, j] / u_j: the covering's FREE ball rule
+        (``maps/covering.py``) with the ball's own metric u.
+
+        Args:
+            A: :meth:`axis_distances` at the centres (m, G, n).
+            rho: Ball radii (m,) [m].
+        """
+        rho = np.asarray(rho, dtype=np.float64).reshape(-1, 1, 1)
+        Rl = np.minimum(self.R, A + rho * self._has_below)  # A is +inf on prismatic columns
+        return Rl, Rl.max(axis=1)
+
+    def ball_ratios(self, Rl: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """max_j coeff_l[p, j] / u_j (m, P) for radii Rl (m, G, n) and weights u (m, n), with
+        coeff_l item 2's ``link`` rows for Rl (:class:`_LinkPairRule`); 0 / 0 counts as 0."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = np.where(u > 0.0, 1.0 / u, 0.0)[:, None, :]
+        return self._rule.ratios(Rl, inv)
 
     def pair_bounds_with(self, Rl: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Item 2's ``link`` rule [m], (m, P), for joint offsets |dq| (m, n) or (n,) with radii
@@ -574,6 +612,18 @@ class _LinkPairRule:
             self_b=np.array([pr.b for pr in slf], dtype=int),
             mask_a=np.array([m[0] for m in masks], dtype=np.float64).reshape(len(slf), n),
             mask_b=np.array([m[1] for m in masks], dtype=np.float64).reshape(len(slf), n))
+
+    def ratios(self, Rl: np.ndarray, inv: np.ndarray) -> np.ndarray:
+        """max_j coeff[p, j] inv_j (m, P) for the rows of radii Rl (m, G, n) and inv (m, 1, n):
+        per geometry for the obstacle pairs (their rows are their geometry's), per pair for the
+        self pairs."""
+        out = np.empty((Rl.shape[0], self.n_pairs))
+        if self.obs_cols.size:
+            out[:, self.obs_cols] = (Rl * inv).max(axis=2)[:, self.obs_g]
+        if self.self_cols.size:
+            rows = Rl[:, self.self_a] * self.mask_a + Rl[:, self.self_b] * self.mask_b
+            out[:, self.self_cols] = (rows * inv).max(axis=2)
+        return out
 
     def apply(self, W: np.ndarray) -> np.ndarray:
         """Pair bounds [m], (m, P), from W (m, G, n)."""

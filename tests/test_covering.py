@@ -26,15 +26,17 @@ def seed_cov(seed_cert) -> SampleCovering:
 
 
 def ball_probes(cov: SampleCovering, c: np.ndarray, r: float, rng: np.random.Generator,
-                k: int = 12) -> np.ndarray:
+                k: int = 12, w: np.ndarray | None = None) -> np.ndarray:
     """Random points inside the ball, random points on its boundary shrunk by 1e-9, and the 2n
-    vertices (L1) / axis points (L2) shrunk by 1e-9, in the covering's metric."""
+    vertices (L1) / axis points (L2) shrunk by 1e-9, in the ball's metric (L1: weights w, its
+    own: ``cov.ball_weights()``)."""
     n = c.shape[0]
     shrink = 1.0 - 1e-9
     u = rng.normal(size=(k, n))
     if cov.metric == "l1":
-        u /= (np.abs(u) @ cov.weights)[:, None]
-        axis = np.eye(n) / cov.weights[:, None]
+        w = cov.weights if w is None else w
+        u /= (np.abs(u) @ w)[:, None]
+        axis = np.eye(n) / w[:, None]
     else:
         u /= (cov.weights[0] * np.linalg.norm(u, axis=1))[:, None]
         axis = np.eye(n) / cov.weights[0]
@@ -46,6 +48,7 @@ def ball_probes(cov: SampleCovering, c: np.ndarray, r: float, rng: np.random.Gen
 
 def assert_balls_sound(cov: SampleCovering, cert, rng, max_balls: int | None = None) -> tuple[int, int]:
     C, R, L, _ = cov.balls()
+    W = cov.ball_weights()
     counts = []
     for want in (Label.FREE, Label.OCCUPIED):
         ids = np.flatnonzero((L == want) & (R > 0))
@@ -54,7 +57,7 @@ def assert_balls_sound(cov: SampleCovering, cert, rng, max_balls: int | None = N
         if ids.size == 0:
             counts.append(0)
             continue
-        P = np.vstack([ball_probes(cov, C[i], R[i], rng) for i in ids])
+        P = np.vstack([ball_probes(cov, C[i], R[i], rng, w=W[i]) for i in ids])
         P = cov.robot.wrap(P)
         inbox = np.all((P >= cov.lower) & (P <= cov.upper), axis=1)  # revolute limits
         d = cert.distance.distance_batch(P[inbox])
@@ -100,7 +103,7 @@ def test_labels_exact_and_fast_path_agrees(seed_cov, seed_cert):
     # Brute force over every ball: the index neither misses nor invents a ball.
     C, R, L, _ = seed_cov.balls()
     diff = np.abs((Q[:400, None, :] - C[None, :, :] + np.pi) % (2 * np.pi) - np.pi)
-    inside = diff @ seed_cov.weights < R[None, :]
+    inside = np.einsum("qbj,bj->qb", diff, seed_cov.ball_weights()) < R[None, :]
     brute = np.where((inside & (L == Label.FREE)).any(1), 1, np.where((inside & (L == Label.OCCUPIED)).any(1), 2, 0))
     np.testing.assert_array_equal(brute, lab[:400])
     clear = seed_cov.clearances(Q[:300])
@@ -116,13 +119,13 @@ def test_wraparound(seed_cov):
     np.testing.assert_array_equal(seed_cov.labels(Q), seed_cov.labels(Q + shift))
     # A free ball centred next to theta1 = pi reaches across to -pi.
     C, R, L, _ = seed_cov.balls()
-    w = seed_cov.weights
-    near = np.flatnonzero((L == Label.FREE) & (np.pi - C[:, 0] < 0.3 * R / w[0]))
+    w = seed_cov.ball_weights()[:, 0]
+    near = np.flatnonzero((L == Label.FREE) & (np.pi - C[:, 0] < 0.3 * R / w))
     assert near.size
     i = int(near[0])
     q = C[i].copy()
-    q[0] = q[0] + 0.6 * R[i] / w[0] - 2 * np.pi  # past the seam, inside the ball
-    assert q[0] < -np.pi + 0.6 * R[i] / w[0]
+    q[0] = q[0] + 0.6 * R[i] / w[i] - 2 * np.pi  # past the seam, inside the ball
+    assert q[0] < -np.pi + 0.6 * R[i] / w[i]
     assert seed_cov.label(q) == Label.FREE
 
 
@@ -153,7 +156,7 @@ def test_index_stays_exact_while_growing(seed_cert):
             cov.refining = True
             C, R, L, _ = cov.balls()
             diff = np.abs((probes[:, None, :] - C[None, :, :] + np.pi) % (2 * np.pi) - np.pi)
-            inside = diff @ cov.weights < R[None, :]
+            inside = np.einsum("qbj,bj->qb", diff, cov.ball_weights()) < R[None, :]
             brute = np.where((inside & (L == 1)).any(1), 1, np.where((inside & (L == 2)).any(1), 2, 0))
             np.testing.assert_array_equal(lab, brute)
     assert cov._n_indexed > 0 and cov.queries <= 3 * REBUILD_MIN + 50

@@ -201,7 +201,7 @@ def test_hypothesis_small_obstacles_inside_links_are_never_certified_free(link, 
     for x in near:
         cov.query_or_add(x)
     C, R, L, _ = cov.balls()
-    W = cov.ball_weights() if hasattr(cov, "ball_weights") else np.broadcast_to(cov.weights, C.shape)
+    W = cov.ball_weights()
     for i in np.flatnonzero(L == Label.FREE)[:10]:
         # Points of the ball: its centre and points along every axis out to 0.99 of its extent.
         pts = [C[i]]
@@ -296,8 +296,9 @@ def test_hypothesis_disks_inside_closed_meshes_are_never_certified_free(tmp_path
             assert lab_c != Label.FREE and lab_t != Label.FREE
     rng = np.random.default_rng(0)
     C, Rad, L, _ = cov.balls()
+    W = cov.ball_weights()
     for i in np.flatnonzero(L == Label.FREE):
-        w = cov.weights
+        w = W[i]
         pts = C[i] + np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]]) * 0.999 * Rad[i] / w
         pts = np.vstack([pts, C[i] + rng.uniform(-0.5, 0.5, (4, 2)) * Rad[i] / w])
         for p in np.clip(pts, 0.0, 10.0):

@@ -564,9 +564,10 @@ def _ball_boundary_probes(cov: SampleCovering, rng, per_ball: int = 8):
     """Points at 1 - 1e-9 of each certified ball's radius, along each axis and random directions."""
     C, R, L, _ = cov.balls()
     robot = cov.robot
-    w = cov.weights
+    W = cov.ball_weights()
     pts, lab = [], []
     for i in np.flatnonzero(L != UNK):
+        w = W[i]
         for k in range(per_ball):
             if k < 2 * robot.n and k < per_ball // 2:
                 v = np.zeros(robot.n)

@@ -150,7 +150,7 @@ def test_hypothesis_translated_scenes_certify_nothing_that_collides(tmp_path_fac
         cov.query_or_add(q)
         tree.query_or_add(q)
     C, R, L, _ = cov.balls()
-    W = cov.ball_weights() if hasattr(cov, "ball_weights") else np.broadcast_to(cov.weights, C.shape)
+    W = cov.ball_weights()
     for i in np.flatnonzero(L == Label.FREE):
         steps = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]]) * 0.999
         pts = C[i] + steps * R[i] / W[i]

@@ -28,6 +28,21 @@ would be the intersection over pairs of {coeff[p] @ |dq| < D_p - tol}, a polytop
 keeps a ball because its membership test, nearest-neighbour index and segment walk stay simple.
 For the global bound r_free = min_p (D_p - tol) in the metric L |dq|_2.
 
+Local FREE balls (``link`` bound, the certifier's local radii: bounds.py item 4,
+:meth:`~cspace_ompl.bounds.LocalRadii.ball_radii`). A FREE ball may carry its own weights u (n,)
+instead of w: the ball {q' : sum_j u_j |dq_j| < rho} is FREE when every
+rho max_j coeff_l[p, j] / u_j < D_p - tol_p, with coeff_l the ``link`` rule's rows for the local
+radii Rl = ball_radii(A(c), rho) and u = max_g Rl: there every
+coeff_l[p] @ |dq| <= rho max_j coeff_l[p, j] / u_j < D_p - tol_p, and Rl holds on that ball (the
+proof of ``ball_radii``). Near the base the local radii are much smaller than R, so the ball
+reaches farther along the proximal joints. :meth:`SampleCovering._local_free` tries radii
+rho = m s on a geometric grid of factors s (m = min_p (D_p - tol_p), valid for any u since every
+ratio coeff_l / u is at most 1), each candidate checked by the rule above, and keeps the
+largest valid one when its ball's volume (2 rho)^n / (n! prod u) beats the global ball's. Since
+u <= w componentwise, the ball lies in the w-ball of radius rho max_j (w_j / u_j), which is what
+the index holds for it (its *index radius*); membership is always decided in the ball's own
+metric.
+
 OCCUPIED ball. A sample in collision with a certified depth PD_p for pair p certifies
 {q' : dist(q', c) < (PD_p - tol_p) / rho_p} OCCUPIED: there coeff[p] @ |dq| < PD_p - tol_p, and
 bounds.py item 3 (OCCUPIED) shows every such configuration collides. PD_p is the backend's depth
@@ -41,15 +56,15 @@ occupancy.
 Radii are capped at twice the box diameter in the metric (a ball that large already holds the
 whole box), which keeps the index finite; capping only shrinks a region, so it is sound.
 
-Index. Balls live in flat arrays (centre, radius, label, margin). Membership of q in some ball of
+Index. Balls live in flat arrays (centre, radius, weights, index radius, label, margin). Membership of q in some ball of
 one label is answered exactly with a cKDTree on *lifted* points: ball i becomes the point
 (s * c_i, R - r_i) in n + 1 dimensions (s = w for L1, s = L for L2; R = the largest radius), and
-the query point is (s * q, 0). In L1 the lifted distance is dist(q, c_i) + R - r_i, below R iff
+the query point is (s * q, 0) (r_i the index radius). In L1 the lifted distance is dist(q, c_i) + R - r_i, below R iff
 dist(q, c_i) < r_i, so the nearest lifted point is the ball with the largest slack r_i - dist and
 a radius-R ball query returns exactly the balls that contain q; in L2 the lifted coordinate
 sqrt(R^2 - r_i^2) gives the same equivalence with squares. Continuous joints use the cKDTree's
 periodic box (period 2 pi w_j), which measures the angular difference. Every candidate is then
-re-checked with the exact metric, so the index only proposes. Balls added one at a time (lazy
+re-checked with the exact metric of its ball, so the index only proposes. Balls added one at a time (lazy
 use) wait in an unindexed tail, checked by brute force, until it exceeds max(256, 10 % of the
 indexed balls); then the trees are rebuilt.
 
@@ -57,7 +72,7 @@ Volume. The union of balls has no closed form: :meth:`SampleCovering.volume_esti
 Carlo estimate with its standard error, while each individual label is exact.
 
 Cells. A covering has no cells; :meth:`SampleCovering.leaves` exports the axis-aligned box
-inscribed in each ball (half-widths r / (n w_j) for L1 balls, r / (L sqrt(n)) for L2 balls,
+inscribed in each ball (half-widths r / (n u_j) for L1 balls of weights u, r / (L sqrt(n)) for L2 balls,
 shrunk by 1e-9 relative so the closed box is inside the open ball), clipped to the planning box
 (on a continuous joint the part of a box beyond +-pi is dropped).
 """
@@ -94,6 +109,9 @@ _RECENT = 2
 
 #: Relative shrink of inscribed boxes (closed box inside the open ball).
 _INSCRIBED_SHRINK = 1e-9
+
+#: Candidate radii per pass of the local FREE balls' search (:meth:`SampleCovering._local_free`).
+_LOCAL_STEPS = 12
 
 
 @dataclass(frozen=True)
@@ -250,7 +268,8 @@ class SampleCovering(CertifiedMap):
         self.segment_query_limit = 256
         self.lazy_witnesses = False
         self.segment_r_min = 1e-4
-        self._recent: list[tuple[list[float], float, int]] = []
+        self._recent: list[tuple[list[float], float, int, list[float]]] = []
+        self._local = certifier.local if bound.kind != "global" else None
         self._wraps = np.array(robot.wraps, dtype=bool)
         self._any_wrap = bool(self._wraps.any())
         self._tol = np.asarray(certifier.pair_tol, dtype=np.float64)  # per pair (cells.Certifier)
@@ -314,6 +333,8 @@ class SampleCovering(CertifiedMap):
         self._N = 0
         self._C = np.empty((cap, self.n))
         self._r = np.empty(cap)
+        self._rx = np.empty(cap)  # index radius (module docstring, Local FREE balls)
+        self._W = np.empty((cap, self.n))  # per-ball weights
         self._lab = np.zeros(cap, dtype=np.uint8)
         self._margin = np.empty(cap)
 
@@ -322,7 +343,7 @@ class SampleCovering(CertifiedMap):
         if need <= self._capn:
             return
         cap = max(need, 2 * self._capn)
-        for name in ("_C", "_r", "_lab", "_margin"):
+        for name in ("_C", "_r", "_rx", "_W", "_lab", "_margin"):
             old = getattr(self, name)
             new = np.zeros((cap,) + old.shape[1:], dtype=old.dtype)
             new[:self._N] = old[:self._N]
@@ -344,9 +365,20 @@ class SampleCovering(CertifiedMap):
             return dq @ self.weights
         return self.weights[0] * np.sqrt(np.einsum("...j,...j->...", dq, dq))
 
+    def _dist_balls(self, ids: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Distance [m] from x (n,) or (m, n) to the balls ``ids`` in each ball's own metric
+        (L1 with its weights; L2 balls have the global metric)."""
+        if self._p == 2:
+            return self._dist(self._C[ids], x)
+        dq = self._C[ids] - x
+        if self._any_wrap:
+            w = self._wraps
+            dq[..., w] = (dq[..., w] + math.pi) % TWO_PI - math.pi
+        return np.einsum("...j,...j->...", np.abs(dq), self._W[ids])
+
     def _rebuild(self) -> None:
         N = self._N
-        lab, r = self._lab[:N], self._r[:N]
+        lab, r = self._lab[:N], self._rx[:N]
         ids = np.flatnonzero((lab != _UNKNOWN) & (r > 0))
         self._index = _Index(ids, self._scaled(self._C[ids]), r[ids], self._p,
                              self._boxsize if self._any_wrap else None)
@@ -375,7 +407,7 @@ class SampleCovering(CertifiedMap):
                 ids = idx.ids[np.asarray(cand, dtype=np.int64)]
                 if L is not None:
                     ids = ids[self._lab[ids] == L]
-                d = self._dist(self._C[ids], x)
+                d = self._dist_balls(ids, x)
                 out.append(ids[d < self._r[ids] + extra])
         s = self._n_indexed
         if self._N > s:
@@ -383,7 +415,7 @@ class SampleCovering(CertifiedMap):
             keep = self._lab[s:self._N] != _UNKNOWN if L is None else self._lab[s:self._N] == L
             tail = tail[keep]
             if tail.size:
-                d = self._dist(self._C[tail], x)
+                d = self._dist_balls(tail, x)
                 out.append(tail[d < self._r[tail] + extra])
         if not out:
             return np.zeros(0, dtype=np.int64)
@@ -400,13 +432,13 @@ class SampleCovering(CertifiedMap):
             dk, row = idx.tree.query(self._lift_query(x), k=1, p=self._p, distance_upper_bound=idx.Rq)
             if row < idx.ids.size:
                 i = int(idx.ids[row])
-                if float(self._dist(self._C[i], x)) < self._r[i]:
+                if float(self._dist_balls(np.array([i]), x)[0]) < self._r[i]:
                     return i
                 hits = self._containing(x)  # rounding at a boundary: ask for all candidates
                 return int(hits[0]) if hits.size else -1
         s = self._n_indexed
         if self._N > s:
-            d = self._dist(self._C[s:self._N], x)
+            d = self._dist_balls(np.arange(s, self._N), x)
             hit = np.flatnonzero(d < self._r[s:self._N])  # UNKNOWN samples have radius 0
             if hit.size:
                 return s + int(hit[0])
@@ -422,7 +454,7 @@ class SampleCovering(CertifiedMap):
             near = np.flatnonzero(rows < idx.ids.size)
             if near.size:
                 ids = idx.ids[rows[near]]
-                d = self._dist(self._C[ids], X[near])
+                d = self._dist_balls(ids, X[near])
                 ok = d < self._r[ids]
                 found[near[ok]] = ids[ok]
                 for k in near[~ok].tolist():
@@ -433,12 +465,12 @@ class SampleCovering(CertifiedMap):
         tail = np.arange(s, self._N)
         tail = tail[self._r[s:self._N] > 0] if tail.size else tail
         if tail.size:
-            C, r = self._C[tail], self._r[tail]
+            r = self._r[tail]
             rest = np.flatnonzero(found < 0)
             chunk = max(1, int(4_000_000 // (tail.size * self.n)))
             for a in range(0, rest.size, chunk):
                 rr = rest[a:a + chunk]
-                d = self._dist(C[None, :, :], X[rr][:, None, :])
+                d = self._dist_balls(tail[None, :], X[rr][:, None, :])
                 inside = d < r[None, :]
                 hit = inside.any(axis=1)
                 found[rr[hit]] = tail[np.argmax(inside[hit], axis=1)]
@@ -495,13 +527,68 @@ class SampleCovering(CertifiedMap):
         out_margin[orow] = depth[occ].max(axis=1)
         return radius, label, out_margin
 
+    def _local_free(self, X: np.ndarray, D: np.ndarray, r: np.ndarray, lab: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(radius, weights (m, n), index radius) of samples X with pair distances D, given the
+        global balls (r, lab) of :meth:`_balls`: the local FREE balls of the module docstring
+        where they hold more volume (one forward kinematics per FREE sample)."""
+        m = X.shape[0]
+        W = np.broadcast_to(self.weights, (m, self.n)).copy()
+        rows = np.flatnonzero(lab == _FREE)
+        if self._local is None or self._p != 1 or rows.size == 0 or D.shape[1] == 0:
+            return r, W, r.copy()
+        Dm = D[rows] - self._tol  # (k, P), every entry > 0
+        A = self._local.axis_distances(X[rows])
+        base = Dm.min(axis=1)
+        best = np.zeros(rows.size)
+        bestU = np.broadcast_to(self.weights, (rows.size, self.n)).copy()
+        lo, hi = np.ones(rows.size), np.full(rows.size, 16.0)
+        for _ in range(2):  # a geometric grid of factors, then a finer one below the first failure
+            F = lo[:, None] * (hi / lo)[:, None] ** (np.arange(1, _LOCAL_STEPS + 1) / _LOCAL_STEPS)
+            rho = (base[:, None] * F).reshape(-1)
+            Ak = np.repeat(A, _LOCAL_STEPS, axis=0)
+            Rl, u = self._local.ball_radii(Ak, rho)
+            ratio = self._local.ball_ratios(Rl, u)  # (k S, P)
+            ok = np.all(np.repeat(Dm, _LOCAL_STEPS, axis=0) - rho[:, None] * ratio > 0.0, axis=1)
+            ok = ok.reshape(rows.size, _LOCAL_STEPS)
+            rho = rho.reshape(rows.size, _LOCAL_STEPS)
+            u = u.reshape(rows.size, _LOCAL_STEPS, self.n)
+            # The largest valid candidate (each one is valid on its own).
+            last = np.where(ok.any(axis=1), _LOCAL_STEPS - 1 - np.argmax(ok[:, ::-1], axis=1), -1)
+            got = last >= 0
+            k = np.flatnonzero(got)
+            better = k[rho[k, last[k]] > best[k]]
+            best[better] = rho[better, last[better]]
+            bestU[better] = u[better, last[better]]
+            # Refine between the last valid factor and the next one.
+            nxt = np.minimum(last + 1, _LOCAL_STEPS - 1)
+            new_lo = np.where(got, F[np.arange(rows.size), np.maximum(last, 0)], lo)
+            new_hi = np.where(got & (last < _LOCAL_STEPS - 1), F[np.arange(rows.size), nxt],
+                              np.where(got, hi, F[:, 0]))
+            lo, hi = new_lo, np.maximum(new_hi, new_lo * (1 + 1e-12))
+        n = self.n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            safe = np.where(bestU > 0, bestU, 1.0)
+            logv_local = n * np.log(np.maximum(best, 1e-300)) - np.log(safe).sum(axis=1)
+            logv_glob = n * np.log(r[rows]) - np.log(np.where(self.weights > 0, self.weights,
+                                                               1.0)).sum()
+        use = (best > 0) & (logv_local > logv_glob)
+        sel = rows[use]
+        r = r.copy()
+        r[sel] = np.minimum(best[use], self._cap)
+        W[sel] = bestU[use]
+        return r, W, self._index_radius(r, W)
+
     def _add(self, X: np.ndarray, D: np.ndarray, witnesses: bool = True) -> np.ndarray:
         """Append samples X (m, n) with pair distances D; returns their ids."""
         r, lab, margin = self._balls(X, D, witnesses)
+        r, W, rx = self._local_free(X, D, r, lab)
         k = X.shape[0]
         self._grow(k)
         s = self._N
         self._C[s:s + k] = X
+        self._W[s:s + k] = W
+        self._rx[s:s + k] = rx
         self._r[s:s + k] = r
         self._lab[s:s + k] = lab
         self._margin[s:s + k] = margin
@@ -589,8 +676,8 @@ class SampleCovering(CertifiedMap):
         if not self._recent:
             return -1
         xl = x.tolist()
-        n, w, wraps, l1 = self.n, self._w_l, self._wrap_l, self._p == 1
-        for c, r, lab in self._recent:
+        n, wraps, l1 = self.n, self._wrap_l, self._p == 1
+        for c, r, lab, w in self._recent:
             acc = 0.0
             for j in range(n):
                 dj = abs(xl[j] - c[j])
@@ -604,7 +691,7 @@ class SampleCovering(CertifiedMap):
     def _remember(self, i: int) -> None:
         if self._r[i] <= 0.0:
             return
-        entry = (self._C[i].tolist(), float(self._r[i]), int(self._lab[i]))
+        entry = (self._C[i].tolist(), float(self._r[i]), int(self._lab[i]), self._W[i].tolist())
         if entry in self._recent:
             return
         self._recent.insert(0, entry)
@@ -663,8 +750,9 @@ class SampleCovering(CertifiedMap):
     def clearances(self, Q: np.ndarray) -> np.ndarray:
         """Certified clearance [m]: max over free balls holding q of max(margin_i - dist, 0).
 
-        margin_i = min_p (D_p - tol) at the centre and dist(q, c_i) >= coeff[p] @ |dq| for every
-        pair, so margin_i - dist is a lower bound on every pair distance at q; inside the ball q
+        margin_i = min_p (D_p - tol_p) at the centre and dist_i(q, c_i) >= coeff[p] @ |dq| for
+        every pair (dist_i in the ball's own metric, whose coefficient ratios are at most 1), so
+        margin_i - dist_i is a lower bound on every pair distance at q; inside the ball q
         is proven free, so 0 is one too. -inf where no free ball holds q.
         """
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.n)
@@ -675,7 +763,7 @@ class SampleCovering(CertifiedMap):
                 continue
             ids = self._containing(x, _FREE)
             if ids.size:
-                d = self._dist(self._C[ids], x)
+                d = self._dist_balls(ids, x)
                 out[k] = float(np.max(np.maximum(self._margin[ids] - d, 0.0)))
         return out
 
@@ -689,16 +777,20 @@ class SampleCovering(CertifiedMap):
         c[w] += TWO_PI * np.round((x[w] - c[w]) / TWO_PI)
         return c
 
-    def _f(self, e: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Metric norm of e + t d (no wrapping) at parameters t (k,)."""
+    def _f(self, e: np.ndarray, d: np.ndarray, t: np.ndarray, w: np.ndarray | None = None
+           ) -> np.ndarray:
+        """Metric norm of e + t d (no wrapping) at parameters t (k,) (L1: weights w, default
+        the covering's)."""
         v = np.abs(e[None, :] + np.asarray(t)[:, None] * d[None, :])
         if self._p == 1:
-            return v @ self.weights
+            return v @ (self.weights if w is None else w)
         return self.weights[0] * np.sqrt(np.sum(v * v, axis=1))
 
-    def _exit(self, e: np.ndarray, d: np.ndarray, r: float, t: float) -> float:
+    def _exit(self, e: np.ndarray, d: np.ndarray, r: float, t: float,
+              w: np.ndarray | None = None) -> float:
         """Largest t' >= t with |e + s d| < r for s in [t, t') (convex in s), assuming it holds
-        at t. L1: piecewise linear, walk the kinks; L2: the larger root of a quadratic."""
+        at t. L1 (weights w, default the covering's): piecewise linear, walk the kinks; L2: the
+        larger root of a quadratic."""
         if self._p == 2:
             L = self.weights[0]
             a = L * L * float(d @ d)
@@ -708,14 +800,14 @@ class SampleCovering(CertifiedMap):
             c = L * L * float(e @ e) - r * r
             disc = max(b * b - 4.0 * a * c, 0.0)
             return (-b + math.sqrt(disc)) / (2.0 * a)
-        w = self.weights
+        w = self.weights if w is None else w
         act = (d != 0.0) & (w > 0.0)
         if not act.any():
             return math.inf
         kinks = -e[act] / d[act]
         kinks = np.sort(kinks[kinks > t])
         s = t
-        fs = float(self._f(e, d, [s])[0])
+        fs = float(self._f(e, d, [s], w)[0])
         for bp in list(kinks.tolist()) + [math.inf]:
             mid = s + 1.0 if bp == math.inf else 0.5 * (s + bp)
             sign = np.sign(e + mid * d)
@@ -726,7 +818,7 @@ class SampleCovering(CertifiedMap):
                     return root
             if bp == math.inf:
                 return math.inf
-            fs = float(self._f(e, d, [bp])[0])
+            fs = float(self._f(e, d, [bp], w)[0])
             s = bp
         return math.inf
 
@@ -768,7 +860,7 @@ class SampleCovering(CertifiedMap):
                 best = -math.inf
                 for i in self._containing(x, _FREE).tolist():
                     c = self._image(self._C[i], x)
-                    best = max(best, self._exit(a - c, d, float(self._r[i]), t))
+                    best = max(best, self._exit(a - c, d, float(self._r[i]), t, self._W[i]))
                     if best >= t1:
                         break
                 if (best <= t and self.refining and added < self.segment_query_limit
@@ -781,7 +873,8 @@ class SampleCovering(CertifiedMap):
                     i = int(self._add(xq[None, :], D, self.lazy_witnesses)[0])
                     if self._lab[i] != _FREE or self._r[i] < self.segment_r_min:
                         return False  # in collision, or too close to an obstacle to be worth it
-                    best = self._exit(a - self._image(self._C[i], x), d, float(self._r[i]), t)
+                    best = self._exit(a - self._image(self._C[i], x), d, float(self._r[i]), t,
+                                      self._W[i])
                 if best >= t1:
                     break
                 if best <= t:
@@ -845,6 +938,20 @@ class SampleCovering(CertifiedMap):
     def ball_count(self) -> int:
         return self._N
 
+    def _index_radius(self, r: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Radius (m,) in the covering's metric of the w-ball holding each ball (module
+        docstring, Local FREE balls): r max_j w_j / u_j."""
+        if self._p != 1:
+            return r.copy()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            spread = np.where(W > 0, self.weights / np.where(W > 0, W, 1.0), 0.0).max(axis=1)
+        return r * np.where(np.isfinite(spread) & (spread > 0), spread, 1.0)
+
+    def ball_weights(self) -> np.ndarray:
+        """(N, n) [m/rad] the metric of every ball: its own weights u for a local FREE ball,
+        the covering's ``weights`` otherwise (module docstring)."""
+        return self._W[:self._N].copy()
+
     def balls(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(centres (N, n), radius (N,) [m], label (N,) uint8, margin (N,) [m])``: every sample
         evaluated (UNKNOWN samples have radius 0)."""
@@ -895,7 +1002,7 @@ class SampleCovering(CertifiedMap):
         n = self.n
         with np.errstate(divide="ignore"):
             if self._p == 1:
-                h = r[:, None] / (n * self.weights[None, :])
+                h = r[:, None] / (n * self._W[keep])
             else:
                 h = np.repeat((r / (self.weights[0] * math.sqrt(n)))[:, None], n, axis=1)
         h = h * (1.0 - _INSCRIBED_SHRINK)
@@ -921,6 +1028,7 @@ class SampleCovering(CertifiedMap):
             "refining": np.array(self.refining),
             "centres": self._C[:N].copy(),
             "radius": self._r[:N].copy(),
+            "ball_weights": self._W[:N].copy(),
             "label": self._lab[:N].copy(),
             "margin": self._margin[:N].copy(),
             "candidates": self._samples.copy(),
@@ -957,6 +1065,13 @@ class SampleCovering(CertifiedMap):
             if v.shape != (N,):
                 raise MapFileError(f"{key} has shape {v.shape}, expected ({N},)")
             getattr(self, name)[:N] = v
+        # Files before the local balls (0.2) have the global weights for every ball.
+        W = np.asarray(arrays.get("ball_weights", np.broadcast_to(self.weights, (N, self.n))),
+                       dtype=np.float64)
+        if W.shape != (N, self.n):
+            raise MapFileError(f"ball_weights has shape {W.shape}, expected ({N}, {self.n})")
+        self._W[:N] = W
+        self._rx[:N] = self._index_radius(self._r[:N], W)
         self._samples = np.asarray(require(arrays, "candidates"), dtype=np.float64).reshape(-1, self.n)
         self._next_sample = int(require(arrays, "next_candidate"))
         self._round_todo = np.asarray(require(arrays, "round_todo"), dtype=np.int64)
