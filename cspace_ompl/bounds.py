@@ -9,7 +9,8 @@ Notation. Planning joints j = 1..n (revolute and continuous: angles [rad]; prism
 [m]). Robot geometries (bodies) g, each rigidly attached to one Pinocchio joint k(g), its parent
 joint; obstacles o. A *pair* p is a robot-obstacle pair (g, o) or a self pair (g, h); the distance
 backends return its signed distance d_p(q) [m] (negative: minus the penetration depth, where the
-pair is two convex solids) up to an absolute error tol [m]. For a planning configuration q,
+pair is two convex solids) up to an error tol_p [m] on the FREE side: d_p >= D_p - tol_p for the
+*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a planning configuration q,
 p_g(x, q) is the world position of the body point x. A *cell* is a box
 Box(c, delta) = {q : |q_j - c_j| <= delta_j for every j} with centre c and half-widths
 delta_j >= 0; a *segment* is the straight line from q_a to q_b. R[g, j] is the per-joint radius
@@ -27,8 +28,14 @@ Index. Other docstrings cite these as "bounds.py, item N"; each proof is in the 
 4. Local radii (the ``link`` kind refined around a configuration): :class:`LocalRadii` (the
    claim, its proof, two centres), its hulls (:func:`hull_points`), the pieces its constructor
    prepares (:func:`_anchor_frames`, :func:`_hull_matrix`, :func:`_axis_bases`,
-   :func:`_fp_allowance`, :class:`_LinkPairRule`) and the sum over the joints below
-   (:meth:`LocalRadii.below_sum`).
+   :func:`_fp_allowance`, :class:`_LinkPairRule`), the sum over the joints below
+   (:meth:`LocalRadii.below_sum`), and the radii of weighted-L1 balls
+   (:meth:`LocalRadii.ball_radii`, the covering's local FREE balls). Cells use them where the
+   configuration-free bound leaves them UNKNOWN (``maps/cells.py``, ``Certifier``).
+5. What the distances mean: solids (robot meshes as their hulls,
+   ``cspace_ompl.robot.Robot.solid_geometry``; closed obstacle meshes with an inside test,
+   ``cspace_ompl/distance/solids.py``) and tolerances that scale with the coordinates
+   (``cspace_ompl/distance/tolerances.py``).
 
 Applied elsewhere: the certified segment check, ``cspace_ompl/segment.py``
 (:func:`~cspace_ompl.segment.certify_segment`, steps 0-5); the FREE and OCCUPIED balls of sample
@@ -770,7 +777,8 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
     pair bounds B (m, P) over the cells' half-widths.
 
     FREE (1) when every pair has D - tol > B; OCCUPIED (2) when some pair with a true penetration
-    depth (``depth_exact``) has -D - tol > B; UNKNOWN (0) otherwise.
+    depth (``depth_exact``) has -D - tol > B; UNKNOWN (0) otherwise. ``tol`` is a number or one
+    per pair (P,), the pairs' tol_p (item 5).
 
     FREE. Distances are 1-Lipschitz in point displacement: if every point of g moves by at most
     rho_g and of h by at most rho_h, d(g', h') >= d(g, h) - rho_g - rho_h. Along the straight
@@ -779,8 +787,8 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
 
         d_p(c) - tol > B_p(delta)
 
-    (tol: the backend's absolute error), every configuration of the closed cell is
-    collision-free.
+    (tol: the pair's error bound tol_p, d_p >= D_p - tol_p for the solids, item 5), every
+    configuration of the closed cell is collision-free.
 
     OCCUPIED. Let two convex bodies A, B have penetration depth PD at c and let every point of A
     move by at most rho_A and of B by at most rho_B (rigid motions keep them convex). If the moved
@@ -855,7 +863,9 @@ def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: fl
     Floating point: the test itself is evaluated with one addition, one subtraction and the
     rounding of B (a few ulps of quantities of the order of the distances, ~1e-15 m at robot
     scale); the backends' tolerances are stated with margins far above that (1e-9 m for the
-    planar backend's ~1e-15 m rounding; 1e-6 m for coal and fcl, measured below 1e-8 m).
+    planar backend's ~1e-15 m rounding; 1e-6 m for coal and fcl, measured below 1e-8 m), each
+    plus 2^-40 per metre of the pair's coordinates and, for coal, 1e-8 of the pair's span
+    (item 5). ``tol`` may be one number (their maximum) or one per pair.
 
     Args:
         Da: Pair distances at c0 (..., P) [m].

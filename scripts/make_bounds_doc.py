@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Write docs/bounds.md from the proofs in the docstrings of cspace_ompl/bounds.py and segment.py.
+"""Write docs/bounds.md from the proofs in the docstrings of cspace_ompl/bounds.py, segment.py and
+the distance layer's solids and tolerances.
 
 The proofs live once, in the docstrings of the functions that apply them; docs/bounds.md collects
 them in reading order. After editing one of those docstrings, run::
@@ -51,9 +52,21 @@ SECTIONS: tuple[tuple[str, tuple[str, ...]], ...] = (
         "cspace_ompl.bounds:_fp_allowance",
         "cspace_ompl.bounds:LocalRadii.below_sum",
         "cspace_ompl.bounds:LocalRadii.radii",
+        "cspace_ompl.bounds:LocalRadii.ball_radii",
         "cspace_ompl.bounds:_LinkPairRule",
+        "cspace_ompl.maps.cells:Certifier",
+        "cspace_ompl.maps.covering",
     )),
-    ("5. The certified segment check", (
+    ("5. Solids and tolerances", (
+        "cspace_ompl.distance.base",
+        "cspace_ompl.robot:Robot.solid_geometry",
+        "cspace_ompl.distance.solids",
+        "cspace_ompl.distance.tolerances",
+        "cspace_ompl.distance.coal_:CoalBackend",
+        "cspace_ompl.distance.fcl_:FclBackend",
+        "cspace_ompl.distance.planar:PlanarBackend",
+    )),
+    ("6. The certified segment check", (
         "cspace_ompl.segment:certify_segment",
         "cspace_ompl.segment:check_ends",
         "cspace_ompl.segment:_Pieces",
@@ -77,8 +90,9 @@ reading order. Each section is the docstring of the function that applies the bo
 its heading, with its file), so the proof can be checked next to the code. The tests check each
 step numerically against independent oracles: `tests/test_bounds.py` (finite differences,
 sampling, the Lipschitz property of every pair distance, the rules to the ulp),
-`tests/test_local_bounds.py` (local radii, step 2b of the segment check) and
-`tests/test_segment.py` (the segment check and its steps 0-5).
+`tests/test_local_bounds.py` (local radii, step 2b of the segment check),
+`tests/test_segment.py` (the segment check and its steps 0-5), `tests/test_solids.py` (meshes
+as solids) and `tests/test_tolerances.py` (tolerances at every scale).
 """
 
 #: Google-style sections that hold no argument (left out of the page).
@@ -125,7 +139,7 @@ def render() -> str:
             doc = inspect.getdoc(obj)
             if not doc:
                 raise ValueError(f"{spec} has no docstring")
-            if not inspect.ismodule(obj):
+            if not inspect.ismodule(obj) or len(specs) > 1:
                 parts.append(f"### `{name}` ({path})\n")
             parts.append(_markdown(doc) + "\n")
     return "\n".join(parts)

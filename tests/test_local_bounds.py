@@ -590,3 +590,37 @@ def test_step2b_local_bound_holds_along_every_piece(robot_name, segment_mode, tm
             tight = max(tight, float(np.nanmax(r)))
     print(f"{robot_name} ({segment_mode}): largest fall / (s B_loc) {tight:.2f}")
     assert tight > 0.3  # the pieces are long enough for the bound to matter
+
+
+def _ball_samples(c, u, rho, rng, k, robot):
+    """The 2n vertices of the weighted-L1 ball {sum_j u_j |q_j - c_j| < rho} (shrunk by 1e-9)
+    and k random points inside it, within the joint limits."""
+    n = c.shape[0]
+    axis = np.where(u > 0, 1.0 / np.where(u > 0, u, 1.0), 0.0)
+    V = np.vstack([c + s * np.diag(axis) * rho * (1 - 1e-9) for s in (-1.0, 1.0)])
+    d = rng.normal(size=(k, n))
+    d /= (np.abs(d) @ u)[:, None]
+    Q = np.vstack([V, c + d * rho * rng.random((k, 1)) ** (1.0 / n)])
+    bounded = ~robot.wraps
+    Q[:, bounded] = np.clip(Q[:, bounded], robot.lower[bounded], robot.upper[bounded])
+    return Q
+
+
+def test_ball_radii_claim_sampled(robot):
+    """LocalRadii.ball_radii: dist(p(q), axis_j(q)) <= Rl[g, j] at the vertices of the ball
+    {sum_j u_j |q_j - c_j| < rho} and inside it, with u = max_g Rl; and the pair ratios are at
+    most 1 (what the covering's FREE ball rule reads)."""
+    L = _local(robot)
+    rng = np.random.default_rng(21)
+    C = rng.uniform(robot.lower, robot.upper, (10, robot.n))
+    rho = rng.uniform(0.01, 0.4, 10)
+    Rl, u = L.ball_radii(L.axis_distances(C), rho)
+    assert np.all(Rl <= joint_radii(robot)[None] + 1e-15)
+    local_pts = [_body_probes(g.geometry) for g in robot.geom_model.geometryObjects]
+    moves = joint_radii(robot) > 0
+    for i in range(len(C)):
+        for q in _ball_samples(C[i], u[i], rho[i], rng, 10, robot):
+            d = _axis_distances_brute(robot, q, _world(robot, q, local_pts)).max(axis=2) * moves
+            assert np.all(d <= Rl[i] + 1e-9), (i, np.max(d - Rl[i]))
+    if L._rule.n_pairs:
+        assert np.all(L.ball_ratios(Rl, u) <= 1.0 + 1e-12)

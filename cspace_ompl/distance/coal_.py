@@ -14,13 +14,6 @@ Solids (:mod:`.base`): robot meshes are measured as their convex hulls
 obstacle mesh are completed by the inside test of :mod:`.solids` in every query path (pair
 distances, the closest pair, collision verdicts).
 
-Tolerance (:mod:`.tolerances`): tol_p = 1e-6 + 1e-8 S_p + 2^-40 M_p. The 1e-6 m was measured
-against the exact planar backend (below 1e-8 m for primitives at robot scale) and kept two orders
-of magnitude wider; 1e-8 S_p covers GJK's stopping rule, a relative duality gap of
-``GJK_TOLERANCE`` = 1e-9 (the distance it returns exceeds the true one by at most 1e-9 of
-itself: 1e-7 m at 100 m was measured), with a margin of ten; 2^-40 M_p the rounding of
-coordinates of magnitude M_p (the placements of bodies far from the origin).
-
 Cylinders: coal 3.0.3's EPA over-states penetration depths involving a cylinder (checked against
 closed forms and the support-function bound of :mod:`.fcl_`): a sphere of radius 0.1 m centred at
 (0.1, 0.05, 0.12) in a cylinder of radius 0.2 m and length 0.4 m is 0.18 m deep, coal says
@@ -74,7 +67,15 @@ class CoalBackend(DistanceBackend):
     """Signed pair distances through Pinocchio + coal.
 
     ``pair_tolerance`` bounds the difference between coal's answer and the solids' distance on the
-    FREE side, per pair (module docstring, Tolerance); ``tolerance`` is its maximum.
+    FREE side, per pair; ``tolerance`` is its maximum. Robot meshes are measured as their hulls,
+    closed obstacle meshes completed by the inside test (module docstring, Solids).
+
+    Tolerance (:mod:`.tolerances`): tol_p = 1e-6 + 1e-8 S_p + 2^-40 M_p. The 1e-6 m was measured
+    against the exact planar backend (below 1e-8 m for primitives at robot scale) and kept two
+    orders of magnitude wider; 1e-8 S_p covers GJK's stopping rule, a relative duality gap of
+    ``GJK_TOLERANCE`` = 1e-9 (the distance it returns exceeds the true one by at most 1e-9 of
+    itself: 1e-7 m at 100 m was measured), with a margin of ten; 2^-40 M_p the rounding of
+    coordinates of magnitude M_p (the placements of bodies far from the origin).
 
     Attributes:
         constant_pairs: Indices of the pairs computed once (no planning joint moves them).

@@ -88,14 +88,6 @@ of a linear function over triangles is attained at a vertex, so (2) is exact for
 occupied cells, so (1) bounds the distance to that hull (sound, and loose where the robot reaches
 into the hull: there fcl's separation is returned only up to ``T``, which certifies nothing).
 
-Solids and scale. Robot meshes are measured as their convex hulls (``robot.solid_geometry()``,
-:mod:`.base`), pairs with a closed obstacle mesh get the inside test of :mod:`.solids`, and the
-tolerance is per pair, T_p = 1e-6 + 2^-40 M_p (:mod:`.tolerances`): the rule above checks fcl's
-value against the fixed 1e-6, and the bound (1) itself is computed from coordinates of magnitude
-at most M_p, in a few dozen floating-point operations, so it errs by less than 2^-40 M_p: every
-value returned minus T_p is at most the bound (1) in exact arithmetic, hence at most the solids'
-distance.
-
 Cost (``scripts/bench_distance.py``, Panda ``panda_collision``, 197 pairs): python-fcl's own
 queries take ~0.8 ms per configuration from Python; the checks add ~0.6 ms per configuration in
 batches of hundreds, several ms for a single configuration (the pattern search is vectorised over
@@ -293,10 +285,18 @@ _N_CANDIDATES = 1 + 2 * 6 + 9
 class FclBackend(DistanceBackend):
     """Signed pair distances through python-fcl, checked by support functions (module docstring).
 
-    ``tolerance`` (1e-6 m): a separation is over-estimated by at most that, by construction (bound
-    (1)); penetration depths of primitive pairs were measured never over-stated by more than
-    3e-9 m (not used to certify: ``trusts_depth`` is False). Separations fcl's GJK over-estimated
-    are replaced by the proved bound (conservative).
+    A separation is over-estimated by at most 1e-6 m, by construction (bound (1) of the module
+    docstring); penetration depths of primitive pairs were measured never over-stated by more
+    than 3e-9 m (not used to certify: ``trusts_depth`` is False). Separations fcl's GJK
+    over-estimated are replaced by the proved bound (conservative).
+
+    Solids and scale. Robot meshes are measured as their convex hulls
+    (``robot.solid_geometry()``, :mod:`.base`), pairs with a closed obstacle mesh get the inside
+    test of :mod:`.solids`, and the tolerance is per pair, T_p = 1e-6 + 2^-40 M_p
+    (:mod:`.tolerances`): the rule of the module docstring checks fcl's value against the fixed
+    1e-6 m, and the bound (1) itself is computed from coordinates of magnitude at most M_p in a
+    few dozen floating-point operations, so it errs by less than 2^-40 M_p: every value returned
+    minus T_p is at most the bound (1) in exact arithmetic, hence at most the solids' distance.
     """
 
     name = "fcl"

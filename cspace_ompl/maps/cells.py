@@ -92,7 +92,13 @@ class Certifier:
     cell Box(c, delta), which lies within the joint limits up to the grid's inflation (covered by
     the prismatic travel's margin, bounds.py ``_prismatic_travel``), and never above B_p (Rl <= R).
     Each bound is valid on its own, so the labels classify_cells gives with either are
-    certificates; the cell keeps the tighter one's label, margin and promise.
+    certificates; the cell keeps the tighter one's label and margin (its promise, a refinement
+    order, keeps the configuration-free bound: :meth:`certify_boxes`).
+
+    Tightness. On the seed 2R arm at 128 x 128 cells the local radii raise the certified FREE
+    volume from 0.941 to 0.95 of the true free fraction (scripts/bench_grid.py). No bound can
+    reach 0.97 there: the cells wholly inside the free space make up about 0.963 of it (a cell
+    that holds one colliding configuration is never FREE).
 
     Args:
         distance: The exact distance object (robot + scene + backend).

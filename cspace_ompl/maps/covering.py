@@ -17,12 +17,12 @@ the bound integrates along the short segment, which is as valid as any other). W
 FREE ball. Let rho_p = max_j coeff[p, j] / w_j <= 1 (over w_j > 0). Then
 coeff[p] @ |dq| <= rho_p * dist(q', c), and
 
-    r_free = min_p (D_p - tol) / rho_p     (pairs with rho_p = 0 only need D_p - tol > 0)
+    r_free = min_p (D_p - tol_p) / rho_p     (pairs with rho_p = 0 only need D_p - tol_p > 0)
 
-certifies the open ball {q' : dist(q', c) < r_free} FREE when every D_p > tol: for q' in it and
-every pair, coeff[p] @ |dq| < rho_p r_free <= D_p - tol, so the true distance at q' is at least
-(D_p - tol) - coeff[p] @ |dq| > 0 (tol: backend error bound; 1-Lipschitz argument of bounds.py
-item 3). rho_p makes the ball larger than the plain r = min_p (D_p - tol) (which is the rho_p = 1
+certifies the open ball {q' : dist(q', c) < r_free} FREE when every D_p > tol_p: for q' in it and
+every pair, coeff[p] @ |dq| < rho_p r_free <= D_p - tol_p, so the true distance at q' is at least
+(D_p - tol_p) - coeff[p] @ |dq| > 0 (tol_p: the pair's error bound, d_p >= D_p - tol_p for the
+solids, bounds.py item 5; 1-Lipschitz argument of bounds.py item 3). rho_p makes the ball larger than the plain r = min_p (D_p - tol) (which is the rho_p = 1
 case) whenever the closest pair does not involve the joint of largest weight; the tighter region
 would be the intersection over pairs of {coeff[p] @ |dq| < D_p - tol}, a polytope: the covering
 keeps a ball because its membership test, nearest-neighbour index and segment walk stay simple.
