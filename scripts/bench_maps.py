@@ -16,6 +16,12 @@ new distance query, distance queries per state, microseconds per state, and the 
 baseline is one exact distance query per state (what a plain checker costs). Two scenes: a small
 table with two boxes, and configs/problems/panda_table_shelf.yaml.
 
+Ball volume (part B): the lazy covering's FREE balls are weighted-L1 balls, each of volume
+(2 r)^n / (n! prod_j u_j) in its own metric u (local radii: cspace_ompl/maps/covering.py); the
+rows report the mean FREE ball volume and the certified FREE volume per distance query (sum of
+the balls' volumes over the queries, as fractions of the joint box; overlaps counted twice), with
+the same covering without local radii as the baseline in the same run.
+
 Part D (same Panda scenes): short straight motions (``--motion-length`` rad in the Euclidean joint
 norm) from free states, proven free or not by the certified bisection check
 (:func:`cspace_ompl.segment.certify_segment`, the baseline), by the lazy covering's ball walk
@@ -48,9 +54,25 @@ from cspace_ompl.scene import Obstacle, Scene
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def certifier_for(robot, scene, backend: str, bound: str = "link") -> Certifier:
+def certifier_for(robot, scene, backend: str, bound: str = "link", local: bool = True) -> Certifier:
     dist = ExactDistance(robot, scene, backend)
-    return Certifier(dist, DisplacementBound.build(robot, dist.pairs, bound))
+    return Certifier(dist, DisplacementBound.build(robot, dist.pairs, bound), local=local)
+
+
+def without_local(cert: Certifier) -> Certifier:
+    """The same distance object and bound, without local radii (the baseline)."""
+    return Certifier(cert.distance, cert.bound, local=False)
+
+
+def free_ball_volumes(cov: SampleCovering) -> np.ndarray:
+    """Volumes of the FREE balls, as fractions of the joint box (module docstring)."""
+    _, R, L, _ = cov.balls()
+    W = cov.ball_weights()
+    free = (L == Label.FREE) & (R > 0)
+    n = cov.n
+    logv = (n * np.log(2 * R[free]) - math.lgamma(n + 1) - np.log(W[free]).sum(axis=1)
+            - float(np.log(cov.upper - cov.lower).sum()))
+    return np.exp(logv)
 
 
 def problem_certifier(name: str) -> Certifier:
@@ -187,7 +209,8 @@ def panda_rows(K: int, r_min: float) -> list[dict]:
         for wl in ("uniform", "local"):
             Q = workload(robot, wl, K, np.random.default_rng(2))
             for name, structure in (("lazy tree", CellTree.lazy(make(), r_min=r_min)),
-                                    ("lazy covering", SampleCovering.lazy(make()))):
+                                    ("lazy covering", SampleCovering.lazy(make())),
+                                    ("covering, no local", SampleCovering.lazy(without_local(make())))):
                 res = run_states(structure, Q, windows)
                 extra = {}
                 if isinstance(structure, CellTree):
@@ -197,8 +220,11 @@ def panda_rows(K: int, r_min: float) -> list[dict]:
                 else:
                     _, R, L, _ = structure.balls()
                     fr = R[L == Label.FREE]
+                    vol = free_ball_volumes(structure)
                     extra = {"balls": int(R.size),
-                             "median_free_radius_m": float(np.median(fr)) if fr.size else 0.0}
+                             "median_free_radius_m": float(np.median(fr)) if fr.size else 0.0,
+                             "mean_free_ball_volume": float(vol.mean()) if vol.size else 0.0,
+                             "free_volume_per_query": float(vol.sum()) / max(structure.queries, 1)}
                 rows.append({"scene": scene_name, "workload": wl, "structure": name,
                              "exact_query_us": single_us, "exact_batch_us": base_us,
                              "true_free": true_free, **res, **extra})
@@ -230,9 +256,22 @@ def print_panda(rows: list[dict], K: int) -> None:
     print("\n   size after the run:")
     for r in rows:
         size = (f"{r['nodes']} nodes, leaf depth mean {r['mean_depth']:.1f} max {r['max_depth']:.0f}"
-                if "nodes" in r else f"{r['balls']} balls, median free radius {r['median_free_radius_m']:.4f} m")
+                if "nodes" in r else f"{r['balls']} balls, median free radius "
+                f"{r['median_free_radius_m']:.4f} m, mean FREE ball volume "
+                f"{r['mean_free_ball_volume']:.3g}, FREE volume/query {r['free_volume_per_query']:.3g}")
         print(f"   {r['scene']:<12} {r['workload']:<8} {r['structure']:<14} {r['total_queries']:>7} "
               f"queries, {size}")
+    print("\n   local radii (lazy covering against the covering without them, same run):")
+    by = {(r["scene"], r["workload"], r["structure"]): r for r in rows}
+    for (scene, wl, name), r in by.items():
+        base = by.get((scene, wl, "covering, no local"))
+        if name != "lazy covering" or base is None or not base["mean_free_ball_volume"]:
+            continue
+        print(f"   {scene:<12} {wl:<8} mean FREE ball volume x"
+              f"{r['mean_free_ball_volume'] / base['mean_free_ball_volume']:.2f}, FREE volume per "
+              f"query x{r['free_volume_per_query'] / base['free_volume_per_query']:.2f}, queries "
+              f"{r['total_queries']} vs {base['total_queries']}, us/state {r['mean_us']:.0f} vs "
+              f"{base['mean_us']:.0f}")
 
 
 def print_summary(rows: list[dict]) -> None:

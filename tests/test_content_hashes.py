@@ -3,7 +3,10 @@ are matched by them.
 
 The values were computed before the loaders learnt MoveIt meshes, planes, octomaps, attached
 objects and allowed-collision matrices, and before rotations moved to Pinocchio; a loader change
-that alters one of them silently orphans every map built for that input.
+that alters one of them silently orphans every map built for that input. One change was made on
+purpose: robots with triangle meshes (the UR5 here) hash that their certificates use the meshes'
+convex hulls (Robot.solid_geometry), so that maps certified from the mesh surfaces, which could
+call a configuration FREE with an obstacle inside a link, are not reused.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ PROBLEM_HASHES = {
     "panda_table_shelf.yaml": ("291b1f87c8be2685", "4dc24dd197211d3a"),
     "seed_2r.yaml": ("417ed4537de57d61", "d1f14349f899f704"),
     "three_link.yaml": ("4226b5ca543d5000", "35a2dd37024ab3ac"),
-    "ur5_shelf.yaml": ("f5dc95a2a6bd1601", "7b41e5eed0b88ad9"),
+    "ur5_shelf.yaml": ("c9d05932df0c9a52", "7b41e5eed0b88ad9"),  # was f5dc95a2a6bd1601
 }
 
 #: robot spec -> Robot.content_hash()
@@ -37,7 +40,7 @@ ROBOT_HASHES = {
     "configs/robots/planar_2r.yaml": "417ed4537de57d61",
     "configs/robots/planar_3r.yaml": "4226b5ca543d5000",
     "panda_collision": "291b1f87c8be2685",
-    "ur5": "bc8305767273bf6d",
+    "ur5": "3e7c23d07d44e061",  # was bc8305767273bf6d (meshes as hulls)
 }
 
 #: MotionBenchMaker scene (read from /work/shared, never copied) -> Scene.content_hash()
