@@ -163,25 +163,19 @@ class CoalBackend(DistanceBackend):
         closed = bool(self.closed)
         if closed:
             R, t = self._placements(m)
-        if not self.constant_pairs.size:
-            results = self._results
+        constant = bool(self.constant_pairs.size)
+        results = self._results_varying if constant else self._results
+        nv = len(results)
+        vals = np.empty((m, nv))
+        for k in range(m):
+            compute(model, data, gm, gd, qs[k])
+            vals[k] = fromiter(map(get, results), np.float64, nv)
+            if closed:
+                self._read_placements(R[k], t[k])
+        out = vals
+        if constant:
             out = np.empty((m, P))
-            for k in range(m):
-                compute(model, data, gm, gd, qs[k])
-                out[k] = fromiter(map(get, results), np.float64, P)
-                if closed:
-                    self._read_placements(R[k], t[k])
-        else:
-            results = self._results_varying
-            nv = len(results)
-            varying = np.empty((m, nv))
-            for k in range(m):
-                compute(model, data, gm, gd, qs[k])
-                varying[k] = fromiter(map(get, results), np.float64, nv)
-                if closed:
-                    self._read_placements(R[k], t[k])
-            out = np.empty((m, P))
-            out[:, self._varying] = varying
+            out[:, self._varying] = vals
             out[:, self.constant_pairs] = self._constant
         if closed:
             self.closed.apply(out, R, t)

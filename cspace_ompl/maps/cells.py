@@ -95,10 +95,11 @@ class Certifier:
     certificates; the cell keeps the tighter one's label and margin (its promise, a refinement
     order, keeps the configuration-free bound: :meth:`certify_boxes`).
 
-    Tightness. On the seed 2R arm at 128 x 128 cells the local radii raise the certified FREE
-    volume from 0.941 to 0.95 of the true free fraction (scripts/bench_grid.py). No bound can
-    reach 0.97 there: the cells wholly inside the free space make up about 0.963 of it (a cell
-    that holds one colliding configuration is never FREE).
+    Tightness. On the 2R arm of configs/problems/seed_2r.yaml at 128 x 128 cells the local radii
+    raise the certified FREE volume from 0.941 to 0.950 of the true free fraction
+    (scripts/bench_grid.py). No bound can reach 0.97 there: the cells wholly inside the free
+    space make up about 0.963 of it (a cell that holds one colliding configuration is never
+    FREE).
 
     Args:
         distance: The exact distance object (robot + scene + backend).
