@@ -445,7 +445,7 @@ class LocalRadii:
         Rl[g, k] <= u_k, so the supremum is at most rho, and Rl[g, j] <= A[g, j](c) + rho is
         the claim's bound; Rl <= R keeps the min. (A joint with u_j = 0 moves no body: E is
         unbounded along it, which nothing reads.) Then item 2's ``link`` rule with Rl gives
-        coefficient rows coeff_l[p] (:meth:`ball_ratios` reads them), and for q in E,
+        coefficient rows coeff_l[p] (:meth:`ball_free` reads them), and for q in E,
         coeff_l[p] @ |q - c| <= rho max_j coeff_l[p, j] / u_j: the covering's FREE ball rule
         (``maps/covering.py``) with the ball's own metric u.
 
@@ -457,12 +457,33 @@ class LocalRadii:
         Rl = np.minimum(self.R, A + rho * self._has_below)  # A is +inf on prismatic columns
         return Rl, Rl.max(axis=1)
 
-    def ball_ratios(self, Rl: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """max_j coeff_l[p, j] / u_j (m, P) for radii Rl (m, G, n) and weights u (m, n), with
-        coeff_l item 2's ``link`` rows for Rl (:class:`_LinkPairRule`); 0 / 0 counts as 0."""
+    def ball_free(self, Dm: np.ndarray, A: np.ndarray, rho: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The covering's local FREE ball rule for candidate radii (``maps/covering.py``).
+
+        For centres with margins Dm (k, P) = D_p - tol_p, axis distances A (k, G, n) and
+        candidate radii rho (k, S): ok (k, S), True where every pair has
+        rho max_j coeff_l[p, j] / u_j < Dm_p (coeff_l item 2's ``link`` rows for the radii of
+        :meth:`ball_radii`, 0 / 0 read as 0), and the weights u (k, S, n). An obstacle pair's
+        row is its geometry's, so the obstacle pairs are checked per geometry against their
+        smallest margin.
+        """
+        k, S = rho.shape
+        Rl, u = self.ball_radii(np.repeat(A, S, axis=0), rho.reshape(-1))
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = np.where(u > 0.0, 1.0 / u, 0.0)[:, None, :]
-        return self._rule.ratios(Rl, inv)
+        rule = self._rule
+        r = rho.reshape(-1, 1)
+        ok = np.ones(k * S, dtype=bool)
+        if rule.obs_cols.size:
+            Dg = rule.geometry_margins(Dm)  # (k, G'), the geometries with obstacle pairs
+            ratio = (Rl[:, rule.obs_geoms] * inv).max(axis=2)
+            ok &= np.all(np.repeat(Dg, S, axis=0) - r * ratio > 0.0, axis=1)
+        if rule.self_cols.size:
+            rows = Rl[:, rule.self_a] * rule.mask_a + Rl[:, rule.self_b] * rule.mask_b
+            ratio = (rows * inv).max(axis=2)
+            ok &= np.all(np.repeat(Dm[:, rule.self_cols], S, axis=0) - r * ratio > 0.0, axis=1)
+        return ok.reshape(k, S), u.reshape(k, S, -1)
 
     def pair_bounds_with(self, Rl: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Item 2's ``link`` rule [m], (m, P), for joint offsets |dq| (m, n) or (n,) with radii
@@ -620,17 +641,17 @@ class _LinkPairRule:
             mask_a=np.array([m[0] for m in masks], dtype=np.float64).reshape(len(slf), n),
             mask_b=np.array([m[1] for m in masks], dtype=np.float64).reshape(len(slf), n))
 
-    def ratios(self, Rl: np.ndarray, inv: np.ndarray) -> np.ndarray:
-        """max_j coeff[p, j] inv_j (m, P) for the rows of radii Rl (m, G, n) and inv (m, 1, n):
-        per geometry for the obstacle pairs (their rows are their geometry's), per pair for the
-        self pairs."""
-        out = np.empty((Rl.shape[0], self.n_pairs))
-        if self.obs_cols.size:
-            out[:, self.obs_cols] = (Rl * inv).max(axis=2)[:, self.obs_g]
-        if self.self_cols.size:
-            rows = Rl[:, self.self_a] * self.mask_a + Rl[:, self.self_b] * self.mask_b
-            out[:, self.self_cols] = (rows * inv).max(axis=2)
-        return out
+    @property
+    def obs_geoms(self) -> np.ndarray:
+        """The geometries that have obstacle pairs, in increasing order (G',)."""
+        return np.unique(self.obs_g)
+
+    def geometry_margins(self, Dm: np.ndarray) -> np.ndarray:
+        """Per geometry of :attr:`obs_geoms`, the smallest of its obstacle pairs' Dm (k, G')."""
+        order = np.argsort(self.obs_g, kind="stable")
+        g = self.obs_g[order]
+        starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+        return np.minimum.reduceat(Dm[:, self.obs_cols[order]], starts, axis=1)
 
     def apply(self, W: np.ndarray) -> np.ndarray:
         """Pair bounds [m], (m, P), from W (m, G, n)."""

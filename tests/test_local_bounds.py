@@ -622,5 +622,8 @@ def test_ball_radii_claim_sampled(robot):
         for q in _ball_samples(C[i], u[i], rho[i], rng, 10, robot):
             d = _axis_distances_brute(robot, q, _world(robot, q, local_pts)).max(axis=2) * moves
             assert np.all(d <= Rl[i] + 1e-9), (i, np.max(d - Rl[i]))
-    if L._rule.n_pairs:
-        assert np.all(L.ball_ratios(Rl, u) <= 1.0 + 1e-12)
+    if L._rule.n_pairs:  # every ratio is at most 1: margins just above rho always pass
+        Dm = np.repeat((rho * (1 + 1e-9))[:, None], L._rule.n_pairs, axis=1)
+        ok, u2 = L.ball_free(Dm, L.axis_distances(C), rho[:, None])
+        assert ok.all() and np.allclose(u2[:, 0], u)
+        assert not L.ball_free(Dm * 0.0, L.axis_distances(C), rho[:, None])[0].any()

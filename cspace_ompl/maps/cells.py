@@ -200,9 +200,10 @@ class Certifier:
 
 
 def make_certifier(robot, scene, bound: str = "link", backend: str | None = None,
-                   distance: ExactDistance | None = None) -> Certifier:
+                   distance: ExactDistance | None = None, local: bool = True) -> Certifier:
     """Exact distance (``backend``, or an existing ``distance`` object for this robot and scene)
-    + displacement bound of kind ``bound`` for a robot and scene."""
+    + displacement bound of kind ``bound`` for a robot and scene; ``local``: the certifier's
+    local radii for cells and covering balls (:class:`Certifier`)."""
     if distance is None:
         distance = ExactDistance(robot, scene, backend)
-    return Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound))
+    return Certifier(distance, DisplacementBound.build(robot, distance.pairs, bound), local=local)

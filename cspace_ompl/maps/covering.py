@@ -545,14 +545,8 @@ class SampleCovering(CertifiedMap):
         lo, hi = np.ones(rows.size), np.full(rows.size, 16.0)
         for _ in range(2):  # a geometric grid of factors, then a finer one below the first failure
             F = lo[:, None] * (hi / lo)[:, None] ** (np.arange(1, _LOCAL_STEPS + 1) / _LOCAL_STEPS)
-            rho = (base[:, None] * F).reshape(-1)
-            Ak = np.repeat(A, _LOCAL_STEPS, axis=0)
-            Rl, u = self._local.ball_radii(Ak, rho)
-            ratio = self._local.ball_ratios(Rl, u)  # (k S, P)
-            ok = np.all(np.repeat(Dm, _LOCAL_STEPS, axis=0) - rho[:, None] * ratio > 0.0, axis=1)
-            ok = ok.reshape(rows.size, _LOCAL_STEPS)
-            rho = rho.reshape(rows.size, _LOCAL_STEPS)
-            u = u.reshape(rows.size, _LOCAL_STEPS, self.n)
+            rho = base[:, None] * F
+            ok, u = self._local.ball_free(Dm, A, rho)
             # The largest valid candidate (each one is valid on its own).
             last = np.where(ok.any(axis=1), _LOCAL_STEPS - 1 - np.argmax(ok[:, ::-1], axis=1), -1)
             got = last >= 0
