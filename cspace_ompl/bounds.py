@@ -9,7 +9,8 @@ Notation. Planning joints j = 1..n (revolute and continuous: angles [rad]; prism
 [m]). Robot geometries (bodies) g, each rigidly attached to one Pinocchio joint k(g), its parent
 joint; obstacles o. A *pair* p is a robot-obstacle pair (g, o) or a self pair (g, h); the distance
 backends return its signed distance d_p(q) [m] (negative: minus the penetration depth, where the
-pair is two convex solids) up to an absolute error tol [m]. For a planning configuration q,
+pair is two convex solids) up to an error tol_p [m] on the FREE side: d_p >= D_p - tol_p for the
+*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a planning configuration q,
 p_g(x, q) is the world position of the body point x. A *cell* is a box
 Box(c, delta) = {q : |q_j - c_j| <= delta_j for every j} with centre c and half-widths
 delta_j >= 0; a *segment* is the straight line from q_a to q_b. R[g, j] is the per-joint radius
@@ -27,8 +28,14 @@ Index. Other docstrings cite these as "bounds.py, item N"; each proof is in the 
 4. Local radii (the ``link`` kind refined around a configuration): :class:`LocalRadii` (the
    claim, its proof, two centres), its hulls (:func:`hull_points`), the pieces its constructor
    prepares (:func:`_anchor_frames`, :func:`_hull_matrix`, :func:`_axis_bases`,
-   :func:`_fp_allowance`, :class:`_LinkPairRule`) and the sum over the joints below
-   (:meth:`LocalRadii.below_sum`).
+   :func:`_fp_allowance`, :class:`_LinkPairRule`), the sum over the joints below
+   (:meth:`LocalRadii.below_sum`), and the radii of weighted-L1 balls
+   (:meth:`LocalRadii.ball_radii`, the covering's local FREE balls). Cells use them where the
+   configuration-free bound leaves them UNKNOWN (``maps/cells.py``, ``Certifier``).
+5. What the distances mean: solids (robot meshes as their hulls,
+   ``cspace_ompl.robot.Robot.solid_geometry``; closed obstacle meshes with an inside test,
+   ``cspace_ompl/distance/solids.py``) and tolerances that scale with the coordinates
+   (``cspace_ompl/distance/tolerances.py``).
 
 Applied elsewhere: the certified segment check, ``cspace_ompl/segment.py``
 (:func:`~cspace_ompl.segment.certify_segment`, steps 0-5); the FREE and OCCUPIED balls of sample
@@ -361,6 +368,9 @@ class LocalRadii:
         self._sorted = bool(np.all(self._order == np.arange(n)))
         self._unorder = np.argsort(self._order)
         self._rule = _LinkPairRule.build(self.R > 0, pairs)
+        # ball_radii: 1 where a column has planning joints below it in the geometry's chain
+        # (below_sum of the "moves" mask counts them).
+        self._has_below = (self.below_sum((self.R > 0).astype(np.float64)) > 0).astype(np.float64)
 
     def axis_distances(self, C: np.ndarray) -> np.ndarray:
         """A[g, j](c) [m], (m, G, n): a bound on sup_{x in g} dist(p_g(x, c), axis_j(c)).
@@ -435,6 +445,62 @@ class LocalRadii:
         Rl = :meth:`radii` (A, dq) in place of R."""
         dq = np.abs(np.asarray(dq, dtype=np.float64)).reshape(-1, self._n)
         return self.pair_bounds_with(self.radii(A, dq), dq)
+
+    def ball_radii(self, A: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local radii and weights of the weighted-L1 balls of radius rho about the centres c.
+
+        Returns (Rl (m, G, n), u (m, n)) with Rl[g, j] = min(R[g, j], A[g, j](c) + rho) for a
+        revolute j with planning joints below it in g's chain (A[g, j](c) otherwise, R[g, j] for
+        prismatic j) and u_j = max_g Rl[g, j]: Rl holds on the ball
+        E = {q : sum_j u_j |q_j - c_j| < rho} (intersected with the joint box).
+
+        Proof. The class claim holds for any convex Q containing c, with sum_k rho^i[g, k] dq_k
+        replaced by sup_{q in Q} sum_{k in below_g(j)} rho^i[g, k] |q_k - c_k| (that is what its
+        integration along the straight path from c uses; for a box it is the sum). On E that
+        supremum is rho max_{k in below_g(j)} rho^i[g, k] / u_k (a linear function's supremum on
+        a cross-polytope is at a vertex, rho / u_k along one axis). Take rho^i = Rl itself: every
+        Rl[g, k] <= u_k, so the supremum is at most rho, and Rl[g, j] <= A[g, j](c) + rho is
+        the claim's bound; Rl <= R keeps the min. (A joint with u_j = 0 moves no body: E is
+        unbounded along it, which nothing reads.) Then item 2's ``link`` rule with Rl gives
+        coefficient rows coeff_l[p] (:meth:`ball_free` reads them), and for q in E,
+        coeff_l[p] @ |q - c| <= rho max_j coeff_l[p, j] / u_j: the covering's FREE ball rule
+        (``maps/covering.py``) with the ball's own metric u.
+
+        Args:
+            A: :meth:`axis_distances` at the centres (m, G, n).
+            rho: Ball radii (m,) [m].
+        """
+        rho = np.asarray(rho, dtype=np.float64).reshape(-1, 1, 1)
+        Rl = np.minimum(self.R, A + rho * self._has_below)  # A is +inf on prismatic columns
+        return Rl, Rl.max(axis=1)
+
+    def ball_free(self, Dm: np.ndarray, A: np.ndarray, rho: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The covering's local FREE ball rule for candidate radii (``maps/covering.py``).
+
+        For centres with margins Dm (k, P) = D_p - tol_p, axis distances A (k, G, n) and
+        candidate radii rho (k, S): ok (k, S), True where every pair has
+        rho max_j coeff_l[p, j] / u_j < Dm_p (coeff_l item 2's ``link`` rows for the radii of
+        :meth:`ball_radii`, 0 / 0 read as 0), and the weights u (k, S, n). An obstacle pair's
+        row is its geometry's, so the obstacle pairs are checked per geometry against their
+        smallest margin.
+        """
+        k, S = rho.shape
+        Rl, u = self.ball_radii(np.repeat(A, S, axis=0), rho.reshape(-1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = np.where(u > 0.0, 1.0 / u, 0.0)[:, None, :]
+        rule = self._rule
+        r = rho.reshape(-1, 1)
+        ok = np.ones(k * S, dtype=bool)
+        if rule.obs_cols.size:
+            Dg = rule.geometry_margins(Dm)  # (k, G'), the geometries with obstacle pairs
+            ratio = (Rl[:, rule.obs_geoms] * inv).max(axis=2)
+            ok &= np.all(np.repeat(Dg, S, axis=0) - r * ratio > 0.0, axis=1)
+        if rule.self_cols.size:
+            rows = Rl[:, rule.self_a] * rule.mask_a + Rl[:, rule.self_b] * rule.mask_b
+            ratio = (rows * inv).max(axis=2)
+            ok &= np.all(np.repeat(Dm[:, rule.self_cols], S, axis=0) - r * ratio > 0.0, axis=1)
+        return ok.reshape(k, S), u.reshape(k, S, -1)
 
     def pair_bounds_with(self, Rl: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Item 2's ``link`` rule [m], (m, P), for joint offsets |dq| (m, n) or (n,) with radii
@@ -592,6 +658,18 @@ class _LinkPairRule:
             mask_a=np.array([m[0] for m in masks], dtype=np.float64).reshape(len(slf), n),
             mask_b=np.array([m[1] for m in masks], dtype=np.float64).reshape(len(slf), n))
 
+    @property
+    def obs_geoms(self) -> np.ndarray:
+        """The geometries that have obstacle pairs, in increasing order (G',)."""
+        return np.unique(self.obs_g)
+
+    def geometry_margins(self, Dm: np.ndarray) -> np.ndarray:
+        """Per geometry of :attr:`obs_geoms`, the smallest of its obstacle pairs' Dm (k, G')."""
+        order = np.argsort(self.obs_g, kind="stable")
+        g = self.obs_g[order]
+        starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+        return np.minimum.reduceat(Dm[:, self.obs_cols[order]], starts, axis=1)
+
     def apply(self, W: np.ndarray) -> np.ndarray:
         """Pair bounds [m], (m, P), from W (m, G, n)."""
         out = np.empty((W.shape[0], self.n_pairs))
@@ -737,7 +815,8 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
     pair bounds B (m, P) over the cells' half-widths.
 
     FREE (1) when every pair has D - tol > B; OCCUPIED (2) when some pair with a true penetration
-    depth (``depth_exact``) has -D - tol > B; UNKNOWN (0) otherwise.
+    depth (``depth_exact``) has -D - tol > B; UNKNOWN (0) otherwise. ``tol`` is a number or one
+    per pair (P,), the pairs' tol_p (item 5).
 
     FREE. Distances are 1-Lipschitz in point displacement: if every point of g moves by at most
     rho_g and of h by at most rho_h, d(g', h') >= d(g, h) - rho_g - rho_h. Along the straight
@@ -746,8 +825,8 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
 
         d_p(c) - tol > B_p(delta)
 
-    (tol: the backend's absolute error), every configuration of the closed cell is
-    collision-free.
+    (tol: the pair's error bound tol_p, d_p >= D_p - tol_p for the solids, item 5), every
+    configuration of the closed cell is collision-free.
 
     OCCUPIED. Let two convex bodies A, B have penetration depth PD at c and let every point of A
     move by at most rho_A and of B by at most rho_B (rigid motions keep them convex). If the moved
@@ -822,7 +901,9 @@ def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: fl
     Floating point: the test itself is evaluated with one addition, one subtraction and the
     rounding of B (a few ulps of quantities of the order of the distances, ~1e-15 m at robot
     scale); the backends' tolerances are stated with margins far above that (1e-9 m for the
-    planar backend's ~1e-15 m rounding; 1e-6 m for coal and fcl, measured below 1e-8 m).
+    planar backend's ~1e-15 m rounding; 1e-6 m for coal and fcl, measured below 1e-8 m), each
+    plus 2^-40 per metre of the pair's coordinates and, for coal, 1e-8 of the pair's span
+    (item 5). ``tol`` may be one number (their maximum) or one per pair.
 
     Args:
         Da: Pair distances at c0 (..., P) [m].

@@ -4,9 +4,9 @@ The certified segment check (:mod:`cspace_ompl.segment`) never needs exact dista
 holds with any numbers L_p(q) <= d_p(q) (the true signed distances). A *lower-bound source*
 evaluates such numbers for a batch of configurations:
 
-* :class:`ExactLowerBounds`: an exact backend's pair distances minus its tolerance
-  (``ExactDistance.tolerance`` bounds the error of every pair distance it returns, so
-  D_p - tol <= d_p);
+* :class:`ExactLowerBounds`: an exact backend's pair distances minus their tolerances
+  (``ExactDistance.pair_tolerance`` bounds the error of each pair's distance, so
+  D_p - tol_p <= d_p);
 * :class:`PrimitiveLowerBounds`: the closed forms of :mod:`.primitive` (already lower bounds on
   the true distances: nothing is subtracted), evaluated for the whole batch in numpy, with the
   exact backend asked only for the configurations the closed forms leave undecided, and for
@@ -74,9 +74,15 @@ class ExactLowerBounds:
 
 
 def _exact(distance: ExactDistance, Q: np.ndarray) -> Evaluation:
+    """L_p = D_p - tol_p (each pair's own tolerance, ``ExactDistance.pair_tolerance``), and a
+    collision reported where a pair whose contacts are exact (``Pair.contact_exact``: not a
+    robot mesh measured as its hull, whose overlap proves nothing) has D_p <= 0."""
     D = distance.pair_distances_batch(Q)
-    collides = D.min(axis=1) <= 0.0 if D.shape[1] else np.zeros(Q.shape[0], dtype=bool)
-    return Evaluation(D - float(distance.tolerance), collides)
+    if not D.shape[1]:
+        return Evaluation(D, np.zeros(Q.shape[0], dtype=bool))
+    contact = distance.backend.contact_exact
+    collides = ((D <= 0.0) & contact[None, :]).any(axis=1)
+    return Evaluation(D - distance.pair_tolerance[None, :], collides)
 
 
 class PrimitiveLowerBounds:
