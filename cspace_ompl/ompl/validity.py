@@ -86,8 +86,13 @@ class ExactChecker(_Checker):
         return not bool(self._collides(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
 
     def clearance_q(self, q: Sequence[float]) -> float:
-        """Exact distance minus the backend tolerance [m]: a certified lower bound."""
-        return self.distance.distance(np.asarray(q, dtype=np.float64)) - self.distance.tolerance
+        """The smallest pair distance minus that pair's tolerance [m]: a certified lower bound
+        (-inf in collision)."""
+        D = self.distance.pair_distances(np.asarray(q, dtype=np.float64))
+        if not D.size:
+            return float("inf")
+        L = float((D - self.distance.pair_tolerance).min())
+        return L if L > 0.0 else float("-inf")
 
 
 class _MapChecker(_Checker):
