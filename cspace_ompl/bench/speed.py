@@ -4,8 +4,9 @@ In one process, interleaved problem by problem and seed by seed:
 
 * ``baseline``: what an OMPL Python user writes without cspace_ompl: RRTConnect in a
   ``RealVectorStateSpace`` of the arm joints, a Python ``isValid`` calling Pinocchio + coal
-  ``computeCollisions`` with stop-at-first (robot-obstacle pairs and the self pairs the SRDF
-  leaves; the collision model built inside the call, as a script builds it per problem), OMPL's
+  ``computeCollisions`` with stop-at-first (the robot's own collision geometry, every
+  robot-obstacle pair and the self pairs the SRDF leaves; the collision model built inside the
+  call, as a script builds it per problem), OMPL's
   default discrete motion checking (1% of the space's extent): :func:`baseline_plan`;
 * ``baseline_fine``: the same at a 10x finer motion resolution (0.1%);
 * ``certified``: :func:`cspace_ompl.planning.plan` in its default (certified) mode.
@@ -79,10 +80,25 @@ def baseline_plan(problem: Problem, *, time_limit: float, seed: int,
     import pinocchio as pin
     from ompl import base as ob, geometric as og, util as ou
 
+    from ..distance.shapes import coal_shape, obstacle_placement
+
     robot = problem.robot
-    backend = ExactDistance(robot, problem.scene, "coal").backend  # the model and its pairs
+    # The collision model as a user's script builds it: the robot's own collision geometry (its
+    # meshes as loaded), the scene's obstacles on the universe joint, every robot-obstacle pair
+    # and the self pairs the SRDF leaves.
+    gm = pin.GeometryModel(robot.geom_model)
+    gm.removeAllCollisionPairs()
+    first = len(gm.geometryObjects)
+    for i, o in enumerate(problem.scene.obstacles):
+        gm.addGeometryObject(pin.GeometryObject(f"obstacle{i}", 0, obstacle_placement(o),
+                                                coal_shape(o)))
+    for g in range(first):
+        for i in range(len(problem.scene.obstacles)):
+            gm.addCollisionPair(pin.CollisionPair(g, first + i))
+    for a, b in robot.self_pairs:
+        gm.addCollisionPair(pin.CollisionPair(a, b))
     model, data = robot.model, robot.model.createData()
-    gm, gd = backend.geom_model, pin.GeometryData(backend.geom_model)
+    gd = pin.GeometryData(gm)
     q_full = robot.q_fixed.copy()
     idx = [j.idx_q for j in robot.planning_joints]
     n = robot.n
