@@ -36,7 +36,7 @@ import numpy as np
 
 from .bounds import DisplacementBound
 from .distance import ExactDistance
-from .errors import ConfigError, PlanningError
+from .errors import ConfigError, ConfigurationError, PlanningError
 from .maps.selection import MapOptions
 from .segment import DistanceCache, SegmentReason, certify_segment
 
@@ -119,6 +119,50 @@ class PlanResult:
 
 
 # ====================================================================== verification
+#: Smallest ``min_length`` [rad or m] a segment check accepts. A certified check of a segment of
+#: max-abs length L queries at most 2 L / min_length - 1 midpoints and holds at most
+#: L / min_length pending pieces (``segment._Pieces.too_short``), so min_length > 0 is what
+#: makes it terminate and this floor is what keeps it bounded: a segment across a whole
+#: revolute range (L = 2 pi) at 1e-6 is at most 1.3e7 midpoints.
+MIN_LENGTH_FLOOR = 1e-6
+
+
+def check_min_length(min_length: float) -> float:
+    """``min_length`` as a float, refused unless finite and at least :data:`MIN_LENGTH_FLOOR`.
+
+    Raises:
+        ConfigError: ``<argument>: min_length: ...`` with the valid range.
+    """
+    try:
+        value = float(min_length)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("<argument>", "min_length",
+                          f"expected a number >= {MIN_LENGTH_FLOOR:g} [rad], got {min_length!r}") from exc
+    if isinstance(min_length, bool) or not (math.isfinite(value) and value >= MIN_LENGTH_FLOOR):
+        raise ConfigError("<argument>", "min_length",
+                          f"expected a finite number >= {MIN_LENGTH_FLOOR:g} [rad] (the shortest "
+                          f"piece still bisected), got {min_length!r}")
+    return value
+
+
+def _checked_waypoints(robot: Any, path: Any) -> np.ndarray:
+    """The path as a (k, n) float64 array, each waypoint checked (length, finite, limits).
+
+    Raises:
+        ConfigurationError: Naming the waypoint (``waypoint 3``) and what is wrong with it.
+    """
+    try:
+        W = np.asarray(path, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"a path is a (k, {robot.n}) array of numbers ({exc})") from exc
+    if W.ndim != 2 or W.shape[0] == 0 or W.shape[1] != robot.n:
+        raise ConfigurationError(f"a path is a (k, {robot.n}) array of waypoints, got shape "
+                                 f"{W.shape}")
+    for i, q in enumerate(W):
+        robot.check_configuration(q, what=f"waypoint {i}")
+    return W
+
+
 def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: float = 1e-4,
            distance: ExactDistance | None = None) -> VerifyResult:
     """Certify every straight segment of a path against the problem's scene.
@@ -132,13 +176,15 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
 
     Returns:
         The :class:`VerifyResult` (queries counted on this call only).
+
+    Raises:
+        ConfigurationError: A waypoint of the wrong length, not finite, or outside the joint
+            limits (naming the waypoint and the joint).
+        ConfigError: ``min_length`` outside its valid range (:func:`check_min_length`).
     """
     robot = problem.robot
-    W = np.asarray(path, dtype=np.float64)
-    if W.ndim != 2 or W.shape[0] == 0 or W.shape[1] != robot.n:
-        raise PlanningError(f"a path is a (k, {robot.n}) array of waypoints, got shape {W.shape}")
-    if not np.all(np.isfinite(W)):
-        raise PlanningError("the path contains NaN or infinite values")
+    W = _checked_waypoints(robot, path)
+    check_min_length(min_length)
     if distance is None:
         distance = ExactDistance(robot, problem.scene, backend or problem.backend)
     bound = DisplacementBound.build(robot, distance.pairs, "link")
@@ -359,16 +405,15 @@ def _seed_ompl(ou: Any, seed: int) -> None:
     Every RNG that OMPL creates afterwards (state samplers, planners) draws its seed from that
     generator, so a run is reproducible when the space, setup and planner are created after this
     call. OMPL logs an error when the generator already handed out seeds in this process; the
-    reseeding still happens, so the message is silenced.
+    reseeding still happens, so the message is silenced for this one call, and OMPL's log level
+    is then exactly the caller's again (the library never changes it; the CLI sets its own).
     """
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
     try:
         ou.RNG.setSeed(seed + 1)
     finally:
-        # Back to the caller's level, but no chattier than errors (OMPL's default, INFO, prints every solve).
-        quiet = level not in (ou.LOG_DEBUG, ou.LOG_DEV1, ou.LOG_DEV2, ou.LOG_INFO)
-        ou.setLogLevel(level if quiet else ou.LOG_ERROR)
+        ou.setLogLevel(level)
 
 
 def _objective(si: Any, *, compound: bool, optimize: bool) -> Any:
@@ -471,5 +516,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
-           "VerifyResult", "load_path", "plan", "save_path", "verify"]
+__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
+           "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]

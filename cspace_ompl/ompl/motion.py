@@ -184,7 +184,6 @@ class DiscreteMotionValidator(_Validator):
             raise PlanningError("give a resolution [rad] or a fraction of the space's extent")
         self.resolution = resolution
         self.fraction = None if resolution is not None else fraction
-        self.si = si
         if state_valid is None:
             space = si.getStateSpace()
             tmp = space.allocState()
