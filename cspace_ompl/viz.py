@@ -32,6 +32,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from .distance.shapes import coal_shape, quat_to_matrix
 from .errors import ConfigError
+from .io_util import atomic_savefig, check_output_path
 from .maps.cells import Label
 from .maps.grid import UniformGrid
 from .maps.tree import CellTree
@@ -57,12 +58,23 @@ def joint_axis_label(robot, j: int) -> str:
     return f"{pj.name} [{'m' if pj.kind == PRISMATIC else 'rad'}]"
 
 
+def picture_suffixes() -> tuple[str, ...]:
+    """Extensions (without the dot) a picture may be written as: the Agg canvas's formats."""
+    return tuple(sorted(FigureCanvasAgg.get_supported_filetypes()))
+
+
+def check_picture_path(path: str | Path, field: str = "out") -> Path:
+    """Refuse, before any drawing, a picture path that cannot be written
+    (:func:`cspace_ompl.io_util.check_output_path` with :func:`picture_suffixes`)."""
+    return check_output_path(path, field, picture_suffixes())
+
+
 def _save(fig: Figure, out_path: str | Path, dpi: int = 110) -> Path:
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    """Write the figure atomically (a reader never sees half a picture), in the format its
+    extension names."""
+    out = check_picture_path(out_path)
     FigureCanvasAgg(fig)
-    fig.savefig(out, dpi=dpi)
-    return out
+    return atomic_savefig(fig, out, dpi=dpi)
 
 
 def _check_dims(robot, dims: Sequence[int]) -> tuple[int, int]:
@@ -714,4 +726,5 @@ def plot_plan(problem, map_or_none, path, out_path: str | Path, exact=None,
     return _save(fig, out_path)
 
 
-__all__ = ["LABEL_COLOURS", "break_wraps", "densify", "joint_axis_label", "plot_map", "plot_plan"]
+__all__ = ["LABEL_COLOURS", "break_wraps", "check_picture_path", "densify", "joint_axis_label",
+           "picture_suffixes", "plot_map", "plot_plan"]

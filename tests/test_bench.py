@@ -370,11 +370,11 @@ def _imports_bench(path: Path) -> bool:
 
 def test_only_the_cli_and_the_bench_package_import_the_bench_package():
     """Benchmarks are the top layer: nothing below them reaches up."""
-    assert _imports_bench(PACKAGE / "cli.py")  # the scan sees the CLI's function-level import
+    cli = (PACKAGE / "cli.py", PACKAGE / "cli_commands.py")
+    assert _imports_bench(cli[1])  # the scan sees the CLI's function-level import
     assert "cspace_ompl.versions.library_versions" in _imported_modules(PACKAGE / "maps" / "io.py")
     offenders = [str(p.relative_to(ROOT)) for p in sorted(PACKAGE.rglob("*.py"))
-                 if PACKAGE / "bench" not in p.parents and p != PACKAGE / "cli.py"
-                 and _imports_bench(p)]
+                 if PACKAGE / "bench" not in p.parents and p not in cli and _imports_bench(p)]
     assert offenders == []
 
 

@@ -11,6 +11,7 @@ OMPL benchmark log of every run.
 from __future__ import annotations
 
 import datetime as _dt
+import math
 import os
 import sys
 import time as _time
@@ -113,8 +114,22 @@ class CompletenessOptions:
                                                 valid=PLANNERS)),
                    "trials": int(self.trials), "time": float(self.time),
                    "seed": int(self.seed)}
+        _check_counts(checked["trials"], checked["time"], checked["seed"])
         for name, value in checked.items():
             object.__setattr__(self, name, value)
+
+
+def _check_counts(trials: int | None, time: float, seed: int, limit: int | None = None) -> None:
+    """Refuse, naming the option and its valid range, a trial count or request limit below 1,
+    a time limit that is not a positive number of seconds, or a negative seed."""
+    if trials is not None and trials < 1:
+        raise ConfigError("<argument>", "trials", f"expected a whole number >= 1, got {trials}")
+    if limit is not None and limit < 1:
+        raise ConfigError("<argument>", "limit", f"expected a whole number >= 1, got {limit}")
+    if not (math.isfinite(time) and time > 0):
+        raise ConfigError("<argument>", "time", f"expected a number > 0 [s], got {time}")
+    if seed < 0:
+        raise ConfigError("<argument>", "seed", f"expected a whole number >= 0, got {seed}")
 
 
 def completeness_command(problem: str | os.PathLike, options: CompletenessOptions,
@@ -209,10 +224,14 @@ def _baseline_motion(value: str | float | None) -> str | float:
     if value is None or value == "" or value == "discrete":
         return BASELINE_MOTION
     try:
-        return float(value)
+        step = float(value)
     except (TypeError, ValueError) as exc:
         raise ConfigError("<argument>", "baseline",
                           f"{value!r} is neither 'discrete' nor a step in rad") from exc
+    if not (math.isfinite(step) and step > 0):
+        raise ConfigError("<argument>", "baseline",
+                          f"expected 'discrete' or a step > 0 [rad], got {value!r}")
+    return step
 
 
 @dataclass(frozen=True)
@@ -250,6 +269,8 @@ class MbmOptions:
                    "time": float(self.time), "seed": int(self.seed),
                    "planner": self.planner or "RRTConnect",
                    "baseline": _baseline_motion(self.baseline)}
+        _check_counts(None, checked["time"], checked["seed"],
+                      None if self.limit is None else int(self.limit))
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..io_util import atomic_savefig
 from .prediction import ClearancePrediction
 from .tables import to_float, truthy
 
@@ -38,9 +39,10 @@ def _save(plt: Any, fig: Any, path: str | os.PathLike, title: str, **layout: Any
     if title:
         fig.suptitle(title)
     fig.tight_layout(**layout)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        atomic_savefig(fig, Path(path), dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _completeness_series(rows: Sequence[dict[str, Any]]

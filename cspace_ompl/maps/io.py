@@ -25,7 +25,9 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import logging
+import math
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -142,46 +144,127 @@ def save_map(map: CertifiedMap, path: str | Path, provenance: dict, *, compress:
 
 
 # ============================================================================ reading
+#: Largest ratio of a member's size to its compressed size that deflate can produce (1032:1,
+#: with slack): a zip directory claiming more lies, and nothing is allocated for it.
+_MAX_DEFLATE_RATIO = 1100
+
+#: Longest .npy header [bytes] read (numpy's own default limit).
+_MAX_HEADER = 10000
+
+
+def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, disk_size: int
+                   ) -> None:
+    """Check one .npz member before anything is allocated for it.
+
+    The member's size in the zip directory must be possible for its compressed size on disk
+    (deflate expands at most :data:`_MAX_DEFLATE_RATIO` times), and the array its .npy header
+    announces (shape x item size) must fill exactly the member after the header. So a header
+    claiming an absurd shape, or a directory claiming an absurd size, is refused having read
+    only the header; reading the data later can allocate at most what the directory promises,
+    which is bounded by the file's size on disk.
+
+    Raises:
+        MapFileError: naming the file and the array.
+    """
+    name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+    where = f"{path}: {name}"
+    if not info.filename.endswith(".npy"):
+        raise MapFileError(f"{where}: not an .npy array (an .npz map file holds only arrays)")
+    if info.compress_size > disk_size:
+        raise MapFileError(f"{where}: the zip directory claims {info.compress_size} compressed "
+                           f"bytes in a {disk_size}-byte file")
+    ratio = 1 if info.compress_type == zipfile.ZIP_STORED else _MAX_DEFLATE_RATIO
+    if info.file_size > ratio * info.compress_size + 1024:
+        raise MapFileError(f"{where}: the zip directory claims {info.file_size} bytes from "
+                           f"{info.compress_size} compressed bytes (impossible: damaged file)")
+    with zf.open(info) as f:
+        major, _minor = np.lib.format.read_magic(f)
+        read_header = (np.lib.format.read_array_header_1_0 if major == 1
+                       else np.lib.format.read_array_header_2_0)
+        shape, _fortran, dtype = read_header(f, max_header_size=_MAX_HEADER)
+        offset = f.tell()
+    if dtype.hasobject:
+        raise MapFileError(f"{where}: the file contains a pickled object array; map files hold "
+                           "only numeric and unicode arrays and are never unpickled")
+    count = math.prod(int(d) for d in shape)
+    if count * dtype.itemsize != info.file_size - offset:
+        raise MapFileError(f"{where}: the header announces shape {tuple(shape)} of {dtype} "
+                           f"({count * dtype.itemsize} bytes), the file holds "
+                           f"{info.file_size - offset} (damaged file)")
+
+
 def read_arrays(path: str | Path) -> dict[str, np.ndarray]:
     """Every array of an .npz file, read eagerly and without pickles.
 
+    Every member is checked before it is read (:func:`_member_header`: sizes in the zip
+    directory and the .npy header against the file's size), so a damaged or hostile file never
+    makes this allocate more than about :data:`_MAX_DEFLATE_RATIO` times its size on disk. Bit
+    flips in the data are caught by the zip's CRC-32 check (or by the decompressor).
+
     Raises:
-        MapFileError: missing, truncated or corrupt file, a non-npz file, or an object array.
+        MapFileError: missing, truncated or corrupt file, a non-npz file, an array whose header
+            disagrees with its size, or an object array; the message names the file (and the
+            array).
     """
     path = Path(path)
     if not path.is_file():
-        raise MapFileError(f"{path}: map file not found")
+        what = "is a directory, not a map file" if path.is_dir() else "map file not found"
+        raise MapFileError(f"{path}: {what}")
     try:
-        npz = np.load(path, allow_pickle=False)
-        if not isinstance(npz, np.lib.npyio.NpzFile):
-            raise MapFileError(f"{path}: not an .npz map file (a single array)")
-        with npz:
-            return {k: npz[k] for k in npz.files}
+        disk_size = path.stat().st_size
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            for info in infos:
+                _member_header(zf, info, path, disk_size)
+            out = {}
+            for info in infos:
+                with zf.open(info) as f:
+                    out[info.filename[:-4]] = np.lib.format.read_array(
+                        f, allow_pickle=False, max_header_size=_MAX_HEADER)
+            return out
     except MapFileError:
         raise
-    except ValueError as exc:
-        if "pickle" in str(exc).lower() or "object" in str(exc).lower():
-            raise MapFileError(f"{path}: the file contains a pickled object array; map files hold "
-                               "only numeric and unicode arrays and are never unpickled") from exc
-        raise MapFileError(f"{path}: corrupt map file ({exc})") from exc
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as exc:
-        raise MapFileError(f"{path}: truncated or corrupt map file ({type(exc).__name__}: {exc})") from exc
+    except zipfile.BadZipFile as exc:
+        raise MapFileError(f"{path}: not an .npz map file, or a damaged one ({exc})") from exc
+    except (ValueError, EOFError, OSError, KeyError, zlib.error, NotImplementedError,
+            UnicodeDecodeError, SyntaxError, OverflowError) as exc:
+        raise MapFileError(f"{path}: truncated or corrupt map file ({type(exc).__name__}: "
+                           f"{exc})") from exc
+
+
+def _scalar(arrays: dict[str, np.ndarray], key: str, kind: str, path: str | Path) -> Any:
+    """The 0-d array ``arrays[key]`` as a Python int (``kind`` "i") or str ("U")."""
+    a = arrays[key]
+    if a.shape != () or (kind == "i" and a.dtype.kind not in "iu") or (
+            kind == "U" and a.dtype.kind != "U"):
+        want = "an integer" if kind == "i" else "a string"
+        raise MapFileError(f"{path}: {key}: expected {want} (a 0-d array), got shape {a.shape} "
+                           f"of {a.dtype}")
+    return int(a) if kind == "i" else str(a)
 
 
 def read_provenance(arrays: dict[str, np.ndarray], path: str | Path = "<map>") -> dict:
-    """The provenance JSON of a map file's arrays (checks the format version)."""
-    if "format_version" not in arrays or "provenance" not in arrays or "kind" not in arrays:
-        raise MapFileError(f"{path}: not a cspace_ompl map file (no format_version / provenance / kind)")
-    version = int(arrays["format_version"])
+    """The provenance JSON of a map file's arrays (checks the format version and the kind).
+
+    Raises:
+        MapFileError: ``path: field: why`` for a missing, malformed or unsupported
+            ``format_version``, ``kind`` or ``provenance``.
+    """
+    for key in _RESERVED:
+        if key not in arrays:
+            raise MapFileError(f"{path}: {key}: missing; not a cspace_ompl map file (it needs "
+                               "format_version, provenance and kind)")
+    version = _scalar(arrays, "format_version", "i", path)
     if version != FORMAT_VERSION:
-        raise MapFileError(f"{path}: map format version {version}; this cspace_ompl reads version "
-                           f"{FORMAT_VERSION}")
+        raise MapFileError(f"{path}: format_version: map format version {version}; this "
+                           f"cspace_ompl reads version {FORMAT_VERSION}")
+    _scalar(arrays, "kind", "U", path)
     try:
-        prov = json.loads(str(arrays["provenance"]))
+        prov = json.loads(_scalar(arrays, "provenance", "U", path))
     except json.JSONDecodeError as exc:
-        raise MapFileError(f"{path}: provenance is not valid JSON ({exc})") from exc
+        raise MapFileError(f"{path}: provenance: not valid JSON ({exc})") from exc
     if not isinstance(prov, dict):
-        raise MapFileError(f"{path}: provenance is not a JSON object")
+        raise MapFileError(f"{path}: provenance: not a JSON object")
     return prov
 
 
@@ -232,7 +315,10 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
     if backend not in BACKENDS:
         logger.warning("%s: stored backend %r unknown; using the robot's default", path, backend)
         backend = None
-    certifier = make_certifier(robot, scene, bound_kind, backend)
+    try:
+        certifier = make_certifier(robot, scene, bound_kind, backend)
+    except ConfigError as exc:
+        raise MapFileError(f"{path}: bound_kind: {exc.why}") from exc
     try:
         m = cls.from_arrays(arrays, certifier)
     except MapMismatch as exc:
@@ -246,19 +332,43 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
     return m
 
 
+def problem_provenance(problem, robot: str | None = None) -> dict:
+    """The provenance keys that let a map find its problem again from any folder.
+
+    Args:
+        problem: The :class:`cspace_ompl.problem.Problem` the map was built for.
+        robot: The robot given in place of the problem file's (a MotionBenchMaker request's
+            ``--robot``), or None.
+
+    Returns:
+        ``problem``: the problem file's absolute path; ``problem_hash``: its content hash (robot
+        and scene, so a moved or edited file is noticed); ``problem_robot``: ``robot``.
+    """
+    source = problem.source
+    return {"problem": str(Path(source).resolve()) if source else None,
+            "problem_hash": problem.content_hash(), "problem_robot": robot}
+
+
 def _recorded_problem(prov: dict, path):
-    """The problem named in a map's provenance (``problem``: a problem file path)."""
+    """The problem named in a map's provenance (``problem``: a problem file path, absolute since
+    :func:`problem_provenance`; a relative one from older files is tried from the current folder,
+    then from the map's)."""
     source = prov.get("problem")
-    if not source:
-        raise MapFileError(f"{path}: the map records no problem file; pass the problem (or the robot "
-                           "and the scene) it was built for")
+    if not source or not isinstance(source, str):
+        raise MapFileError(f"{path}: problem: the map records no problem file; pass the problem "
+                           "(or the robot and the scene) it was built for")
     from ..problem import load_problem
 
+    candidates = [Path(source)]
+    if not Path(source).is_absolute():
+        candidates.append(Path(path).resolve().parent / source)
+    found = next((c for c in candidates if c.is_file()), candidates[0])
+    robot = prov.get("problem_robot")
     try:
-        return load_problem(source)
+        return load_problem(found, robot=robot if isinstance(robot, str) else None)
     except CSpaceError as exc:
-        raise MapFileError(f"{path}: cannot load the problem {source!r} the map was built for "
-                           f"({exc}); pass the problem explicitly") from exc
+        raise MapFileError(f"{path}: problem: cannot load the problem {source!r} the map was "
+                           f"built for ({exc}); pass the problem explicitly") from exc
 
 
 # ============================================================================ cell files
@@ -297,4 +407,5 @@ def load_cells(path: str | Path) -> dict[str, np.ndarray]:
 
 
 __all__ = ["CELLS_FORMAT", "FORMAT_VERSION", "export_cells", "library_versions", "load_cells",
-           "load_map", "provenance_for", "read_arrays", "read_provenance", "save_map"]
+           "load_map", "problem_provenance", "provenance_for", "read_arrays", "read_provenance",
+           "save_map"]

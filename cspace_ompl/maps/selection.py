@@ -145,21 +145,31 @@ def cached_map_path(problem: Any, method: str, params: dict[str, Any]) -> Path:
     return cache_dir() / f"{name}-{method}-{digest}.npz"
 
 
-def cached_grid(problem: Any, resolution: int, backend: str | None = None,
-                progress: bool = False) -> CertifiedMap:
-    """The ``link``-bound uniform grid of ``problem`` at ``resolution`` cells per joint, from the
-    cache when it is there (an unusable cached file is rebuilt with a warning), else built and
-    saved there (a cache that cannot be written is only a warning)."""
+def grid_cache_path(problem: Any, resolution: int, backend: str | None = None) -> Path:
+    """Where :func:`cached_grid` keeps the grid of ``problem`` at ``resolution`` cells per joint
+    certified with ``backend`` (None: the robot's default), whether or not it is there yet."""
     from ..distance import default_backend_name
-    from .build import build_map
     from .grid import UniformGrid
-    from .io import load_map, save_map
 
     robot = problem.robot
     backend = backend or default_backend_name(robot)
     params = dict(UniformGrid.build_params(robot, resolution=int(resolution)), bound="link",
                   backend=backend)
-    path = cached_map_path(problem, "grid", params)
+    return cached_map_path(problem, "grid", params)
+
+
+def cached_grid(problem: Any, resolution: int, backend: str | None = None,
+                progress: bool = False) -> CertifiedMap:
+    """The ``link``-bound uniform grid of ``problem`` at ``resolution`` cells per joint, from the
+    cache (:func:`grid_cache_path`) when it is there (an unusable cached file is rebuilt with a
+    warning), else built and saved there (a cache that cannot be written is only a warning)."""
+    from ..distance import default_backend_name
+    from .build import build_map
+    from .io import load_map, problem_provenance, save_map
+
+    robot = problem.robot
+    backend = backend or default_backend_name(robot)
+    path = grid_cache_path(problem, resolution, backend)
     if path.is_file():
         try:
             return load_map(path, problem=problem, backend=backend)
@@ -168,11 +178,11 @@ def cached_grid(problem: Any, resolution: int, backend: str | None = None,
     cmap = build_map(robot, problem.scene, method="grid", resolution=int(resolution),
                      bound="link", backend=backend, progress=progress)
     try:
-        save_map(cmap, path, cmap.provenance or {})
+        save_map(cmap, path, dict(cmap.provenance or {}, **problem_provenance(problem)))
     except OSError as exc:
         log.warning("could not cache the map at %s (%s)", path, exc)
     return cmap
 
 
 __all__ = ["CACHE_ENV", "DEFAULT_GRID_RESOLUTION", "LAZY_DEFAULT", "MapOptions", "cache_dir",
-           "cached_grid", "cached_map_path", "check_map_matches", "select_map"]
+           "cached_grid", "cached_map_path", "check_map_matches", "grid_cache_path", "select_map"]
