@@ -65,6 +65,11 @@ def _report(args: argparse.Namespace, code: int, **fields: Any) -> int:
     return code
 
 
+def _absolute(path: str | Path | None) -> str | None:
+    """A path as reports give it: absolute (None stays None)."""
+    return None if path is None else str(Path(path).resolve())
+
+
 def _out_path(args: argparse.Namespace, dest: str, picture: bool = False) -> Path | None:
     """The output path of option ``--<dest>``, checked before any work (None: not given)."""
     value = getattr(args, dest.replace("-", "_"), None)
@@ -91,7 +96,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     robot = problem.robot
     exact = ExactDistance(robot, problem.scene, _backend(args, problem))
     common = {"problem": problem_summary(problem), "backend": exact.name,
-              "q_file": args.q_file, "out": None if out is None else str(out)}
+              "q_file": _absolute(args.q_file), "out": _absolute(out)}
     if args.q_file:
         Q = _load_q_file(args.q_file, robot)
         d = exact.distance_batch(Q)
@@ -259,7 +264,7 @@ def cmd_cells(args: argparse.Namespace) -> int:
               "unknown": int((label == 0).sum())}
     _say(args, f"{len(label)} cells ({lower.shape[1]} joints) -> {out}: {counts['free']} FREE, "
                f"{counts['occupied']} OCCUPIED, {counts['unknown']} UNKNOWN")
-    return _report(args, EXIT_OK, map=str(Path(args.map).resolve()), out=str(out),
+    return _report(args, EXIT_OK, map=_absolute(args.map), out=_absolute(out),
                    cells=int(len(label)), joints=list(m.robot.joint_names), **counts)
 
 
@@ -292,7 +297,7 @@ def _map_plan(args: argparse.Namespace, problem, options) -> tuple[Any, dict[str
         from .maps.io import load_map
 
         return load_map(args.map, problem=problem), {"origin": "file",
-                                                     "path": str(Path(args.map).resolve())}
+                                                     "path": _absolute(args.map)}
     if args.approx == "exact":
         return None, {"origin": "none", "path": None}
     robot = problem.robot
@@ -361,8 +366,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         motion_checks=int(result.motion_checks), distance_queries=int(result.distance_queries),
         verification=verification_summary(result.verification,
                                           0 if result.path is None else len(result.path)),
-        map=map_doc, out=None if out is None or not result.found else str(out),
-        picture=None if picture is None else str(Path(picture).resolve()),
+        map=map_doc, out=_absolute(out) if result.found else None, picture=_absolute(picture),
         message=result.message)
 
 
@@ -415,7 +419,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         if v.collision_at is not None:
             _say(args, f"  configuration in collision: {_fmt_q(v.collision_at)}")
     return _report(args, EXIT_OK if v.certified else EXIT_NO, problem=problem_summary(problem),
-                   path_file=str(Path(args.path).resolve()), min_length=args.min_length,
+                   path_file=_absolute(args.path), min_length=args.min_length,
                    **verification_summary(v, k))
 
 
@@ -430,9 +434,8 @@ def _bench_outputs(args: argparse.Namespace):
 def _bench_report(args: argparse.Namespace, outputs, rows, columns) -> int:
     from .reports import rows_for_json
 
-    return _report(args, EXIT_OK, benchmark=args.bench_command, out=str(outputs.csv),
-                   plot=None if outputs.plot is None else str(outputs.plot),
-                   ompl_log=None if outputs.ompl_log is None else str(outputs.ompl_log),
+    return _report(args, EXIT_OK, benchmark=args.bench_command, out=_absolute(outputs.csv),
+                   plot=_absolute(outputs.plot), ompl_log=_absolute(outputs.ompl_log),
                    columns=list(columns), rows=rows_for_json(rows))
 
 

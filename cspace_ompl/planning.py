@@ -484,13 +484,15 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
         ConfigError: Unreadable JSON, missing fields, non-finite numbers, rows of the wrong
             length, or joint names that do not match the problem.
     """
+    from .fields import number, read_text
+
     p = str(file)
     try:
-        doc = json.loads(Path(file).read_text())
-    except OSError as exc:
-        raise ConfigError(p, "", f"cannot read path file ({exc.strerror})") from exc
+        doc = json.loads(read_text(file))
     except json.JSONDecodeError as exc:
         raise ConfigError(p, f"line {exc.lineno}", "malformed JSON") from exc
+    except (ValueError, RecursionError) as exc:  # an integer of 5000 digits, nesting too deep
+        raise ConfigError(p, "", f"malformed JSON ({type(exc).__name__}: {exc})") from exc
     if not isinstance(doc, dict):
         raise ConfigError(p, "", "expected a JSON object")
     names = doc.get("joint_names")
@@ -503,10 +505,7 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     for i, row in enumerate(wps):
         if not isinstance(row, list) or len(row) != len(names):
             raise ConfigError(p, f"waypoints[{i}]", f"expected {len(names)} numbers (one per joint)")
-        for j, v in enumerate(row):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-                raise ConfigError(p, f"waypoints[{i}][{j}]", f"expected a finite number, got {v!r}")
-        rows.append([float(v) for v in row])
+        rows.append([number(p, f"waypoints[{i}][{j}]", v) for j, v in enumerate(row)])
     if problem is not None:
         expected = list(problem.robot.joint_names)
         if names != expected:

@@ -1,5 +1,6 @@
 """Fuzzing the loaders: random YAML / JSON documents and random bytes never raise anything but a
-CSpaceError (or load).
+CSpaceError (or load); so do map files (random bytes, a real map's bytes with bits flipped or cut
+short, a real map's arrays replaced by random ones) and path files.
 
 Documents are drawn both at random and shaped like each format (the known field names and
 obstacle / primitive types, with values of every kind: NaN, inf, huge integers, booleans, strings
@@ -16,10 +17,12 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from cspace_ompl.errors import CSpaceError
 from cspace_ompl.problem import load_mbm_problem, load_problem
@@ -204,3 +207,132 @@ def test_random_bytes(panda, data, loader, dot_scene):
     name = {"robot": "robot.yaml", "scene": "scene.scene" if dot_scene else "scene.yaml",
             "problem": "prob.yaml", "mbm": "request0001.yaml"}[loader]
     _run(loader, name, data, {"scene0001.yaml": data}, panda)
+
+
+# ------------------------------------------------------------------------------ map and path files
+SEED_PROBLEM = str(REPO / "configs" / "problems" / "seed_2r.yaml")
+
+
+@pytest.fixture(scope="module")
+def seed_problem():
+    return load_problem(SEED_PROBLEM)
+
+
+@pytest.fixture(scope="module")
+def real_maps(tmp_path_factory, seed_problem):
+    """The arrays of a small grid, cell tree and sample covering of seed_2r, as saved."""
+    from cspace_ompl.maps.build import build_map
+    from cspace_ompl.maps.io import problem_provenance, save_map
+
+    out = {}
+    d = tmp_path_factory.mktemp("maps")
+    for kind, params in (("grid", {"resolution": 8}), ("tree", {"budget": 60}),
+                         ("covering", {"samples": 40})):
+        m = build_map(seed_problem.robot, seed_problem.scene, method=kind, progress=False,
+                      **params)
+        path = save_map(m, d / f"{kind}.npz", dict(m.provenance, **problem_provenance(seed_problem)))
+        with np.load(path, allow_pickle=False) as z:
+            out[kind] = ({k: z[k] for k in z.files}, path.read_bytes())
+    return out
+
+
+def _load_map_file(path: Path, problem) -> None:
+    from cspace_ompl.maps.io import load_map
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            load_map(path, problem=problem)
+    except CSpaceError:
+        pass
+
+
+def _write_and_load_map(data: bytes, problem) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.npz"
+        p.write_bytes(data)
+        _load_map_file(p, problem)
+
+
+@SETTINGS
+@given(data=st.binary(max_size=2000))
+def test_map_files_of_random_bytes(seed_problem, data):
+    _write_and_load_map(data, seed_problem)
+
+
+@SETTINGS
+@given(kind=st.sampled_from(["grid", "tree", "covering"]),
+       flips=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 7)),
+                      min_size=1, max_size=8),
+       cut=st.one_of(st.none(), st.floats(0, 1)))
+def test_map_files_with_flipped_bits_or_cut_short(seed_problem, real_maps, kind, flips, cut):
+    data = bytearray(real_maps[kind][1])
+    for where, bit in flips:
+        data[int(where * len(data))] ^= 1 << bit
+    if cut is not None:
+        data = data[:int(cut * len(data))]
+    _write_and_load_map(bytes(data), seed_problem)
+
+
+_dtypes = st.sampled_from([np.int64, np.float64, np.uint8, np.bool_, np.int8, "<U12"])
+_random_arrays = st.one_of(
+    hnp.arrays(_dtypes, hnp.array_shapes(min_dims=0, max_dims=2, min_side=0, max_side=5)),
+    st.sampled_from(["grid", "tree", "covering", "samples", "link", "planar", "x", "{}",
+                     '{"complete": true}']).map(np.array),
+    st.integers(-(2 ** 62), 2 ** 62).map(lambda v: np.array(v, dtype=np.int64)),
+    st.floats(allow_nan=True, allow_infinity=True).map(np.array),
+    st.lists(st.integers(-5, 10 ** 9), min_size=1, max_size=3).map(
+        lambda v: np.array(v, dtype=np.int64)))
+
+
+@SETTINGS
+@given(kind=st.sampled_from(["grid", "tree", "covering"]), data=st.data())
+def test_map_files_with_random_arrays(seed_problem, real_maps, kind, data):
+    """A real map's arrays with some removed and some replaced by random ones (any dtype,
+    shape, value): refused with a CSpaceError, or loaded."""
+    arrays = dict(real_maps[kind][0])
+    names = sorted(arrays)
+    for name in data.draw(st.lists(st.sampled_from(names), max_size=3, unique=True)):
+        del arrays[name]
+    for name in data.draw(st.lists(st.sampled_from(names + ["extra"]), max_size=4, unique=True)):
+        arrays[name] = data.draw(_random_arrays)
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.npz"
+        np.savez(p, **arrays)
+        _load_map_file(p, seed_problem)
+
+
+path_doc = st.fixed_dictionaries({}, optional={
+    "joint_names": st.one_of(st.just(["joint1", "joint2"]), values),
+    "waypoints": st.one_of(st.lists(st.lists(st.one_of(st.floats(-4, 4), scalars), max_size=3),
+                                    max_size=4), values),
+    "format": values, "version": values, "problem": values})
+
+
+@SETTINGS
+@given(doc=st.one_of(path_doc, any_doc))
+def test_path_file_documents(seed_problem, doc):
+    from cspace_ompl.planning import load_path, verify
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "p.json"
+        p.write_text(json.dumps(doc, default=str))
+        try:
+            _, waypoints, _ = load_path(p, problem=seed_problem)
+            verify(seed_problem, waypoints)
+        except CSpaceError:
+            pass
+
+
+@SETTINGS
+@given(data=st.binary(max_size=300))
+def test_path_files_of_random_bytes(seed_problem, data):
+    from cspace_ompl.planning import load_path
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "p.json"
+        p.write_bytes(data)
+        try:
+            load_path(p, problem=seed_problem)
+        except CSpaceError:
+            pass

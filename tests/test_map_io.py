@@ -57,7 +57,9 @@ def test_round_trip(setup, tmp_path):
     assert a.keys() == b.keys()
     for k in a:
         assert np.array_equal(a[k], b[k]), k
-    assert back.provenance == json.loads(json.dumps(prov))
+    recorded = dict(back.provenance)
+    assert len(recorded.pop("arrays_sha256")) == 64  # save_map adds the arrays' digest
+    assert recorded == json.loads(json.dumps(prov))
     Q = np.random.default_rng(1).uniform(-4, 4, size=(500, 2))
     assert np.array_equal(back.labels(Q), grid.labels(Q))
     raw = read_arrays(path)

@@ -23,6 +23,7 @@ A *cell file* (:func:`export_cells`) is the published, map-kind-independent form
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import logging
 import math
@@ -137,10 +138,25 @@ def save_map(map: CertifiedMap, path: str | Path, provenance: dict, *, compress:
         raise MapFileError(f"map arrays say kind {str(arrays['kind'])!r}, the map is {map.kind!r}")
     out = {k: _check_plain(k, v) for k, v in arrays.items()}
     out["kind"] = np.array(map.kind)
+    provenance = dict(provenance, arrays_sha256=arrays_digest(out))
     out["provenance"] = np.array(json.dumps(_jsonable(provenance), sort_keys=True))
     out["format_version"] = np.array(FORMAT_VERSION, dtype=np.int64)
     _atomic_savez(Path(path), out, compress)
     return Path(path)
+
+
+def arrays_digest(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 (hex) of a map file's arrays other than ``provenance`` and ``format_version``:
+    names, dtypes, shapes and bytes, in name order. :func:`save_map` records it in the
+    provenance (``arrays_sha256``) and :func:`load_map` recomputes it, so a file whose arrays
+    were changed after it was written (by a bug, an edit, or damage the zip's CRC-32 missed)
+    is refused instead of trusted: its labels are certificates."""
+    h = hashlib.sha256()
+    for key in sorted(k for k in arrays if k not in ("provenance", "format_version")):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}:{a.dtype.str}:{a.shape}:".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 # ============================================================================ reading
@@ -210,26 +226,30 @@ def read_arrays(path: str | Path) -> dict[str, np.ndarray]:
     if not path.is_file():
         what = "is a directory, not a map file" if path.is_dir() else "map file not found"
         raise MapFileError(f"{path}: {what}")
+    member = ""
     try:
         disk_size = path.stat().st_size
         with zipfile.ZipFile(path) as zf:
             infos = zf.infolist()
             for info in infos:
+                member = info.filename
                 _member_header(zf, info, path, disk_size)
             out = {}
             for info in infos:
+                member = info.filename
                 with zf.open(info) as f:
                     out[info.filename[:-4]] = np.lib.format.read_array(
                         f, allow_pickle=False, max_header_size=_MAX_HEADER)
+                    f.read()  # to the end of the member: the zip checks its CRC-32 there
             return out
     except MapFileError:
         raise
-    except zipfile.BadZipFile as exc:
-        raise MapFileError(f"{path}: not an .npz map file, or a damaged one ({exc})") from exc
-    except (ValueError, EOFError, OSError, KeyError, zlib.error, NotImplementedError,
-            UnicodeDecodeError, SyntaxError, OverflowError) as exc:
-        raise MapFileError(f"{path}: truncated or corrupt map file ({type(exc).__name__}: "
-                           f"{exc})") from exc
+    except (zipfile.BadZipFile, ValueError, EOFError, OSError, KeyError, zlib.error,
+            NotImplementedError, UnicodeDecodeError, SyntaxError, OverflowError) as exc:
+        where = f"{path}: {member[:-4] if member.endswith('.npy') else member}" if member \
+            else f"{path}"
+        what = "damaged data" if member else "not an .npz map file, or a damaged one"
+        raise MapFileError(f"{where}: {what} ({type(exc).__name__}: {exc})") from exc
 
 
 def _scalar(arrays: dict[str, np.ndarray], key: str, kind: str, path: str | Path) -> Any:
@@ -296,6 +316,10 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         scene = scene if scene is not None else problem.scene
     arrays = read_arrays(path)
     prov = read_provenance(arrays, path)
+    recorded = prov.get("arrays_sha256")
+    if recorded is not None and recorded != arrays_digest(arrays):
+        raise MapFileError(f"{path}: arrays_sha256: the arrays differ from those the map was "
+                           "saved with (the file was changed after it was written)")
     if robot is None or scene is None:
         recorded = _recorded_problem(prov, path)
         robot = robot if robot is not None else recorded.robot
@@ -323,8 +347,12 @@ def load_map(path: str | Path, problem=None, robot=None, scene=None,
         m = cls.from_arrays(arrays, certifier)
     except MapMismatch as exc:
         raise MapMismatch(exc.what, exc.expected, exc.found, source=str(path)) from exc
-    except MapFileError:
-        raise
+    except MapFileError as exc:
+        if str(exc).startswith(f"{path}: "):
+            raise
+        raise MapFileError(f"{path}: {exc}") from exc
+    except ConfigError as exc:
+        raise MapFileError(f"{path}: {exc.field}: {exc.why}") from exc
     except (KeyError, ValueError, TypeError, IndexError) as exc:
         raise MapFileError(f"{path}: inconsistent {kind} map ({type(exc).__name__}: {exc})") from exc
     m.provenance = prov
@@ -406,6 +434,6 @@ def load_cells(path: str | Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-__all__ = ["CELLS_FORMAT", "FORMAT_VERSION", "export_cells", "library_versions", "load_cells",
-           "load_map", "problem_provenance", "provenance_for", "read_arrays", "read_provenance",
-           "save_map"]
+__all__ = ["CELLS_FORMAT", "FORMAT_VERSION", "arrays_digest", "export_cells", "library_versions",
+           "load_cells", "load_map", "problem_provenance", "provenance_for", "read_arrays",
+           "read_provenance", "save_map"]
