@@ -42,18 +42,18 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_NO", "EXIT_OK", "EXIT_SIGINT", "EXIT_SIGTERM"
 # ---------------------------------------------------------------------------------- parser
 _EPILOG = """\
 exit codes:
-  0    success (check: every configuration free; plan: a path found; verify: certified)
-  1    a negative answer (check: a configuration in collision; plan: no path found;
-       verify: the path is not certified)
+  0    success (check: every configuration free; plan: a path found;
+       verify: certified)
+  1    a negative answer (check: a configuration in collision; plan: no
+       path found; verify: the path is not certified)
   2    bad input: one line 'error: FILE: FIELD: what is wrong' on stderr
-  130  interrupted (Ctrl-C); 143: terminated (SIGTERM). An interrupted build saves its
-       checkpoint: run the same command with --resume.
+  130  interrupted (Ctrl-C); 143: terminated (SIGTERM). An interrupted
+       build saves its checkpoint: run the same command with --resume.
 
-maps that 'plan' builds are cached in $CSPACE_OMPL_CACHE (default ~/.cache/cspace_ompl).
+Maps that 'plan' builds are cached in $CSPACE_OMPL_CACHE (default ~/.cache/cspace_ompl).
 PROBLEM is a problem YAML file, a MotionBenchMaker requestNNNN.yaml, or the name of a bundled
-problem ('cspace-ompl problems' lists them; default seed_2r).
---json prints one JSON object on stdout (schema: docs/cli.md). Run 'cspace-ompl COMMAND --help'
-for each command."""
+problem ('cspace-ompl problems' lists them; default seed_2r). --json prints one JSON object on
+stdout (schema: docs/cli.md). Run 'cspace-ompl COMMAND --help' for each command."""
 
 
 def _global_flags(parser: argparse.ArgumentParser, suppress: bool) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import textwrap
 from dataclasses import dataclass
 from typing import NoReturn
 
@@ -32,10 +33,22 @@ class OneLineParser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {text}")
 
 
-class Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+class Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows ``(default: X)`` after every option whose default is a value; options whose
     default is None or a flag's False say in their own help text what happens without them.
-    Descriptions and epilogs keep their line breaks."""
+    Descriptions and epilogs are wrapped paragraph by paragraph (blank lines between them),
+    except paragraphs with indented lines (tables), which are kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        blocks = []
+        for block in text.split("\n\n"):
+            lines = block.splitlines()
+            if any(line.startswith("  ") for line in lines):
+                blocks.append("\n".join(indent + line for line in lines))
+            else:
+                blocks.append(textwrap.fill(" ".join(lines), width, initial_indent=indent,
+                                            subsequent_indent=indent))
+        return "\n\n".join(blocks)
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         if action.default is None or action.default is False or isinstance(

@@ -312,23 +312,6 @@ Q_FILES = ["strings", "npz", "objects", "shape", "complex", "out_of_limits", "na
            "absurd_header", "directory"]
 
 
-@pytest.mark.parametrize("kind", Q_FILES)
-def test_cli_bad_q_file(tmp_path, capfd, kind):
-    p, needles = _q_file(kind, tmp_path)
-    capfd.readouterr()
-    _one_line(capfd, main(["check", SEED, "--q-file", str(p)]), p, *needles)
-
-
-@pytest.mark.parametrize("kind", Q_FILES)
-def test_api_bad_q_file(tmp_path, kind):
-    from cspace_ompl.cli_commands import _load_q_file
-    from cspace_ompl.problem import load_problem
-
-    p, _ = _q_file(kind, tmp_path)
-    with pytest.raises((ConfigError, ConfigurationError)):
-        _load_q_file(str(p), load_problem(SEED).robot)
-
-
 # ------------------------------------------------------------------------------ output paths
 def _output(kind: str, tmp: Path, ext: str) -> tuple[Path, str]:
     if kind == "directory":
@@ -415,21 +398,44 @@ def _path(kind: str, tmp: Path) -> tuple[Path, list[str]]:
 PATHS = ["not_json", "joint_names", "short_row", "string_value", "empty"]
 
 
-@pytest.mark.parametrize("kind", PATHS)
-def test_cli_bad_path_file(tmp_path, capfd, kind):
-    p, needles = _path(kind, tmp_path)
-    capfd.readouterr()
-    _one_line(capfd, main(["verify", SEED, "--path", str(p)]), p, *needles)
+def _read_q_file(p: Path, problem):
+    from cspace_ompl.cli_commands import _load_q_file
+
+    return _load_q_file(str(p), problem.robot)
 
 
-@pytest.mark.parametrize("kind", PATHS)
-def test_api_bad_path_file(tmp_path, kind):
+def _read_path_file(p: Path, problem):
     from cspace_ompl.planning import load_path
+
+    return load_path(p, problem=problem)
+
+
+#: class -> (make(kind, tmp) -> (file, words), kinds, command line, library call, exceptions)
+INPUT_FILES = {
+    "q_file": (_q_file, Q_FILES, lambda p: ["check", SEED, "--q-file", str(p)], _read_q_file,
+               (ConfigError, ConfigurationError)),
+    "path_file": (_path, PATHS, lambda p: ["verify", SEED, "--path", str(p)], _read_path_file,
+                  (ConfigError,)),
+}
+INPUT_CASES = [(cls, kind) for cls, spec in INPUT_FILES.items() for kind in spec[1]]
+
+
+@pytest.mark.parametrize("cls, kind", INPUT_CASES, ids=[f"{c}-{k}" for c, k in INPUT_CASES])
+def test_cli_bad_input_file(tmp_path, capfd, cls, kind):
+    make, _, argv, _, _ = INPUT_FILES[cls]
+    p, needles = make(kind, tmp_path)
+    capfd.readouterr()
+    _one_line(capfd, main(argv(p)), p, *needles)
+
+
+@pytest.mark.parametrize("cls, kind", INPUT_CASES, ids=[f"{c}-{k}" for c, k in INPUT_CASES])
+def test_api_bad_input_file(tmp_path, cls, kind):
     from cspace_ompl.problem import load_problem
 
-    p, _ = _path(kind, tmp_path)
-    with pytest.raises(ConfigError):
-        load_path(p, problem=load_problem(SEED))
+    make, _, _, read, errors = INPUT_FILES[cls]
+    p, _ = make(kind, tmp_path)
+    with pytest.raises(errors):
+        read(p, load_problem(SEED))
 
 
 def test_api_verify_refuses_degenerate_waypoints():

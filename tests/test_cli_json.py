@@ -51,6 +51,7 @@ def run_json(argv, capsys, validator, expect_code=None):
 
 def test_every_command_validates(tmp_path, monkeypatch, capsys, validator):
     monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("CSPACE_OMPL_CACHE", str(tmp_path / "cache"))
     doc = run_json(["check", SEED], capsys, validator, 0)
     assert doc["in_collision"] is False and [c["name"] for c in doc["configurations"]] == \
         ["start", "goal"]
