@@ -146,10 +146,14 @@ def check_min_length(min_length: float) -> float:
 
 
 def _checked_waypoints(robot: Any, path: Any) -> np.ndarray:
-    """The path as a (k, n) float64 array, each waypoint checked (length, finite, limits).
+    """The path as a (k, n) float64 array of finite numbers.
+
+    Waypoints outside the joint limits are not refused here: the segment check answers them
+    (not certified, :attr:`SegmentReason.LIMITS`), as it must for any caller.
 
     Raises:
-        ConfigurationError: Naming the waypoint (``waypoint 3``) and what is wrong with it.
+        ConfigurationError: Not a non-empty (k, n) array of finite numbers (naming the first
+            waypoint that is not finite).
     """
     try:
         W = np.asarray(path, dtype=np.float64)
@@ -158,8 +162,10 @@ def _checked_waypoints(robot: Any, path: Any) -> np.ndarray:
     if W.ndim != 2 or W.shape[0] == 0 or W.shape[1] != robot.n:
         raise ConfigurationError(f"a path is a (k, {robot.n}) array of waypoints, got shape "
                                  f"{W.shape}")
-    for i, q in enumerate(W):
-        robot.check_configuration(q, what=f"waypoint {i}")
+    bad = np.flatnonzero(~np.isfinite(W).all(axis=1))
+    if bad.size:
+        raise ConfigurationError(f"waypoint {int(bad[0])} contains NaN or infinite values: "
+                                 f"{W[bad[0]].tolist()}")
     return W
 
 
@@ -178,8 +184,8 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
         The :class:`VerifyResult` (queries counted on this call only).
 
     Raises:
-        ConfigurationError: A waypoint of the wrong length, not finite, or outside the joint
-            limits (naming the waypoint and the joint).
+        ConfigurationError: Not a non-empty (k, n) array of finite numbers (a waypoint outside
+            the joint limits is answered, not refused: not certified, reason ``LIMITS``).
         ConfigError: ``min_length`` outside its valid range (:func:`check_min_length`).
     """
     robot = problem.robot

@@ -438,15 +438,17 @@ def test_api_bad_input_file(tmp_path, cls, kind):
         read(p, load_problem(SEED))
 
 
-def test_api_verify_refuses_degenerate_waypoints():
+def test_api_verify_degenerate_waypoints():
     from cspace_ompl.planning import verify
     from cspace_ompl.problem import load_problem
 
+    from cspace_ompl.segment import SegmentReason
+
     three = load_problem(ROOT / "configs/problems/three_link.yaml")
-    with pytest.raises(ConfigurationError, match="waypoint 1: joint joint2"):
-        verify(three, [[0.0, 0.0, 0.0], [0.0, 4.0, 0.0]])
-    with pytest.raises(ConfigurationError, match="waypoint 0"):
-        verify(three, [[0.0, float("nan"), 0.0]])
+    out = verify(three, [[0.0, 0.0, 0.0], [0.0, 4.0, 0.0]])  # the library answers: not certified
+    assert not out.certified and out.reason == SegmentReason.LIMITS
+    with pytest.raises(ConfigurationError, match="waypoint 1 contains NaN"):
+        verify(three, [[0.0, 0.0, 0.0], [0.0, float("nan"), 0.0]])
     with pytest.raises(ConfigurationError, match="shape"):
         verify(three, np.zeros((0, 3)))
     seed = load_problem(SEED)
