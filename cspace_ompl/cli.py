@@ -369,6 +369,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return EXIT_NO
+        except OSError as exc:  # the disk filled up, a folder vanished: not a bug, one line
+            where = exc.filename if exc.filename is not None else "<file>"
+            return _fail(args.command, OSError(f"{where}: {exc.strerror or exc}"),
+                         EXIT_BAD_INPUT, as_json)
 
 
 if __name__ == "__main__":

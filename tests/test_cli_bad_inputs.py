@@ -478,3 +478,17 @@ def test_api_map_mismatch_carries_the_file_and_the_field(seed_map):
         load_map(seed_map, problem=load_problem(NARROW))
     assert ei.value.source == str(seed_map) and ei.value.what == "scene"
     assert isinstance(ei.value, CSpaceError)
+
+
+def test_an_os_error_while_writing_is_one_line(tmp_path, capfd, monkeypatch):
+    """The disk filling up mid-write (after the output checks passed) is no traceback."""
+    import cspace_ompl.io_util as io_util
+
+    def full(path, write):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(io_util, "_atomic", full)
+    out = tmp_path / "m.npz"
+    capfd.readouterr()
+    _one_line(capfd, main(["build", SEED, "--resolution", "8", "--out", str(out), "-q"]),
+              out, "No space left on device")
