@@ -37,16 +37,21 @@ import numpy as np
 
 from .bounds import DisplacementBound
 from .distance import ExactDistance
-from .errors import ConfigError, PlanningError
 from .distance.lower import lower_bound_source
+from .errors import ConfigError, ConfigurationError, PlanningError
 from .maps.selection import MapOptions
-from .segment import DistanceCache, SegmentReason, SegmentResult, certify_segments
+from .segment import (MIN_LENGTH_FLOOR, DistanceCache, SegmentReason, SegmentResult,
+                      certify_segments, check_min_length)
 
 log = logging.getLogger(__name__)
 
 #: Planners accepted by :func:`plan` (all bound in OMPL 2.0.1's ``ompl.geometric``).
 PLANNERS = ("RRTConnect", "RRT", "PRM", "PRMstar", "RRTstar", "InformedRRTstar", "SORRTstar",
             "BITstar", "FMT", "BFMT", "AORRTC")
+
+#: Planners of :data:`PLANNERS` that improve their solution while they have time
+#: (``plan(optimize=True)`` lets them use the whole limit).
+OPTIMIZING_PLANNERS = ("RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "PRMstar", "AORRTC")
 
 #: Planners refused: they call the three-argument ``checkMotion(s1, s2, lastValid)``, which the
 #: 2.0.1 bindings forward to the two-argument Python method without filling ``lastValid``.
@@ -125,6 +130,30 @@ class PlanResult:
 
 
 # ====================================================================== verification
+def _checked_waypoints(robot: Any, path: Any) -> np.ndarray:
+    """The path as a (k, n) float64 array of finite numbers.
+
+    Waypoints outside the joint limits are not refused here: the segment check answers them
+    (not certified, :attr:`SegmentReason.LIMITS`), as it must for any caller.
+
+    Raises:
+        ConfigurationError: Not a non-empty (k, n) array of finite numbers (naming the first
+            waypoint that is not finite).
+    """
+    try:
+        W = np.asarray(path, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"a path is a (k, {robot.n}) array of numbers ({exc})") from exc
+    if W.ndim != 2 or W.shape[0] == 0 or W.shape[1] != robot.n:
+        raise ConfigurationError(f"a path is a (k, {robot.n}) array of waypoints, got shape "
+                                 f"{W.shape}")
+    bad = np.flatnonzero(~np.isfinite(W).all(axis=1))
+    if bad.size:
+        raise ConfigurationError(f"waypoint {int(bad[0])} contains NaN or infinite values: "
+                                 f"{W[bad[0]].tolist()}")
+    return W
+
+
 def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: float = 1e-4,
            distance: ExactDistance | None = None) -> VerifyResult:
     """Certify every straight segment of a path against the problem's scene.
@@ -138,13 +167,15 @@ def verify(problem: Any, path: Any, *, backend: str | None = None, min_length: f
 
     Returns:
         The :class:`VerifyResult` (queries counted on this call only).
+
+    Raises:
+        ConfigurationError: Not a non-empty (k, n) array of finite numbers (a waypoint outside
+            the joint limits is answered, not refused: not certified, reason ``LIMITS``).
+        ConfigError: ``min_length`` outside its valid range (:func:`check_min_length`).
     """
     robot = problem.robot
-    W = np.asarray(path, dtype=np.float64)
-    if W.ndim != 2 or W.shape[0] == 0 or W.shape[1] != robot.n:
-        raise PlanningError(f"a path is a (k, {robot.n}) array of waypoints, got shape {W.shape}")
-    if not np.all(np.isfinite(W)):
-        raise PlanningError("the path contains NaN or infinite values")
+    W = _checked_waypoints(robot, path)
+    check_min_length(min_length)
     if distance is None:
         distance = ExactDistance(robot, problem.scene, backend or problem.backend)
     if W.shape[0] == 1:
@@ -223,7 +254,7 @@ class _Request:
 
 
 def _validate(problem: Any, approx: str, planner: str, time: float,
-              backend: str | None) -> _Request:
+              backend: str | None, min_length: float = 1e-4) -> _Request:
     """Refuse what cannot be planned: unknown approximation or planner, a planner that cannot be
     trusted or hangs on this space, a non-positive time, ends outside the limits or in collision.
     """
@@ -240,6 +271,7 @@ def _validate(problem: Any, approx: str, planner: str, time: float,
         raise PlanningError(f"unknown planner {planner!r}; valid: {', '.join(PLANNERS)}")
     if not time > 0:
         raise PlanningError(f"planning time must be positive, got {time}")
+    check_min_length(min_length)
     robot = problem.robot
     if planner in NO_SO2_PLANNERS and robot.wraps.any():
         raise PlanningError(
@@ -304,7 +336,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     from .ompl.motion import LazyMotionValidator
     from .ompl.spaces import make_converters, make_space
 
-    request = _validate(problem, approx, planner, time, backend)
+    request = _validate(problem, approx, planner, time, backend, min_length)
     robot = problem.robot
     _seed_ompl(ou, int(seed))
     ss = og.SimpleSetup(make_space(robot))
@@ -539,16 +571,15 @@ def _seed_ompl(ou: Any, seed: int) -> None:
     Every RNG that OMPL creates afterwards (state samplers, planners) draws its seed from that
     generator, so a run is reproducible when the space, setup and planner are created after this
     call. OMPL logs an error when the generator already handed out seeds in this process; the
-    reseeding still happens, so the message is silenced.
+    reseeding still happens, so the message is silenced for this one call, and OMPL's log level
+    is then exactly the caller's again (the library never changes it; the CLI sets its own).
     """
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
     try:
         ou.RNG.setSeed(seed + 1)
     finally:
-        # Back to the caller's level, but no chattier than errors (OMPL's default, INFO, prints every solve).
-        quiet = level not in (ou.LOG_DEBUG, ou.LOG_DEV1, ou.LOG_DEV2, ou.LOG_INFO)
-        ou.setLogLevel(level if quiet else ou.LOG_ERROR)
+        ou.setLogLevel(level)
 
 
 def _objective(si: Any, *, compound: bool, optimize: bool) -> Any:
@@ -619,13 +650,15 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
         ConfigError: Unreadable JSON, missing fields, non-finite numbers, rows of the wrong
             length, or joint names that do not match the problem.
     """
+    from .fields import number, read_text
+
     p = str(file)
     try:
-        doc = json.loads(Path(file).read_text())
-    except OSError as exc:
-        raise ConfigError(p, "", f"cannot read path file ({exc.strerror})") from exc
+        doc = json.loads(read_text(file))
     except json.JSONDecodeError as exc:
         raise ConfigError(p, f"line {exc.lineno}", "malformed JSON") from exc
+    except (ValueError, RecursionError) as exc:  # an integer of 5000 digits, nesting too deep
+        raise ConfigError(p, "", f"malformed JSON ({type(exc).__name__}: {exc})") from exc
     if not isinstance(doc, dict):
         raise ConfigError(p, "", "expected a JSON object")
     names = doc.get("joint_names")
@@ -638,10 +671,7 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     for i, row in enumerate(wps):
         if not isinstance(row, list) or len(row) != len(names):
             raise ConfigError(p, f"waypoints[{i}]", f"expected {len(names)} numbers (one per joint)")
-        for j, v in enumerate(row):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-                raise ConfigError(p, f"waypoints[{i}][{j}]", f"expected a finite number, got {v!r}")
-        rows.append([float(v) for v in row])
+        rows.append([number(p, f"waypoints[{i}][{j}]", v) for j, v in enumerate(row)])
     if problem is not None:
         expected = list(problem.robot.joint_names)
         if names != expected:
@@ -651,5 +681,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["NO_SO2_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
-           "VerifyResult", "load_path", "plan", "save_path", "verify"]
+__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "OPTIMIZING_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
+           "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]

@@ -365,5 +365,8 @@ def test_a_passed_deadline_certifies_nothing_it_has_not_proved(arm, seed_scene):
     assert certify_segment(dist, bound, qa, qb).certified
     late = certify_segments(ExactLowerBounds(dist), bound, qa[None], qb[None], deadline=0.0)[0]
     assert not late.certified and late.reason == SegmentReason.DEADLINE
-    with pytest.raises(ValueError, match="min_length"):
-        certify_segment(dist, bound, qa, qb, min_length=0.0)
+    from cspace_ompl.errors import ConfigError
+
+    for bad in (0.0, -1.0, float("nan"), 1e-9):
+        with pytest.raises(ConfigError, match="min_length"):
+            certify_segment(dist, bound, qa, qb, min_length=bad)

@@ -172,7 +172,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
     except KeyboardInterrupt:
         if checkpoint is not None:
             _save_checkpoint(m, checkpoint, prov, complete=False)
-            logger.warning("build interrupted: partial map saved to %s (resume with resume=True)",
+            logger.info("build interrupted: partial map saved to %s (resume with resume=True)",
                            checkpoint)
         raise
     finally:
