@@ -126,16 +126,28 @@ def _method_params(args: argparse.Namespace) -> dict[str, Any]:
             "budget": args.budget}
 
 
+def _parallel(args: argparse.Namespace):
+    from .parallel import Parallel
+
+    return Parallel(workers=args.workers, scheduler=args.scheduler,
+                    block=getattr(args, "block", None))
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from .maps.build import build_map
     from .maps.io import save_map
+    from .problem_spec import ProblemSpec
 
     problem = _load_problem(args)
     params = _method_params(args)
     backend = _backend(args, problem)
+    parallel = _parallel(args)
+    spec = None if parallel.serial else ProblemSpec.from_file(args.problem, robot=args.robot,
+                                                              problem=problem)
     m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                   backend=backend, seed=args.seed, progress=not args.quiet,
-                  checkpoint=args.out + ".partial", resume=args.resume, **params)
+                  checkpoint=args.out + ".partial", resume=args.resume, parallel=parallel,
+                  spec=spec, **params)
     prov = dict(m.provenance or {}, problem=str(problem.source))
     save_map(m, args.out, prov)
     Path(args.out + ".partial").unlink(missing_ok=True)  # the build is complete and saved
@@ -304,6 +316,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --q-file: write arrays distance (m,) and in_collision (m,)")
     sp.set_defaults(func=cmd_check)
 
+    def parallel_args(sp, what):
+        sp.add_argument("--workers", type=int, metavar="N",
+                        help=f"local Dask worker processes for {what} (default: one per core; "
+                             "1: serial, no Dask)")
+        sp.add_argument("--scheduler", metavar="ADDRESS",
+                        help="an existing Dask scheduler (tcp://host:8786) to run on instead of "
+                             "local workers (README: Running on a cluster)")
+
     def map_params(sp, default_method):
         from .maps.registry import map_kinds
 
@@ -327,6 +347,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="MAP.npz", help="map file to write")
     sp.add_argument("--resume", action="store_true", help="continue from MAP.npz.partial")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    parallel_args(sp, "a grid's blocks (trees and coverings build serially; by default a grid "
+                      "goes parallel when it would take more than a few seconds)")
+    sp.add_argument("--block", type=int, metavar="CELLS",
+                    help="grid cells per Dask task (default: about 8 blocks per worker)")
     sp.set_defaults(func=cmd_build)
 
     sp = sub.add_parser("cells", help="export a map's cells in the published cell format",

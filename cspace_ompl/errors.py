@@ -90,5 +90,28 @@ class PlanningError(CSpaceError):
     """A planning request cannot be served (start or goal in collision, unknown planner, ...)."""
 
 
+class ClusterError(CSpaceError):
+    """A Dask cluster cannot serve a parallel build or sweep (no scheduler at the address, a
+    worker that cannot rebuild the problem, a worker with another cspace_ompl).
+
+    Args:
+        where: What failed: ``Dask scheduler tcp://host:8786``, ``local Dask cluster``, ``Dask
+            worker``.
+        why: What went wrong, in a few words.
+    """
+
+    def __init__(self, where: str, why: str) -> None:
+        self.where, self.why = one_line(where, MAX_WHERE), one_line(why, MAX_WHY)
+        super().__init__(f"{self.where}: {self.why}")
+
+    def __reduce__(self):
+        # Raised on a worker, it is pickled back to the client: rebuild from both fields.
+        return type(self), (self.where, self.why)
+
+
+class SchedulerUnreachable(ClusterError):
+    """No Dask scheduler answers at the address given (``--scheduler``)."""
+
+
 class OpenMeshWarning(UserWarning):
     """A mesh obstacle is open (not watertight): a thin shell with no inside."""

@@ -19,9 +19,12 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ..errors import ConfigError, MapMismatch
+from ..parallel import SERIAL, Parallel, dask_client
+from ..problem_spec import ProblemSpec
 from .base import CertifiedMap
 from .cells import make_certifier
-from .io import _jsonable, load_map, provenance_for, save_map
+from .grid import UniformGrid
+from .io import load_map, provenance_for, save_map
 from .registry import map_class
 
 logger = logging.getLogger(__name__)
@@ -34,6 +37,13 @@ STEP_SECONDS = 0.25
 
 #: Builds shorter than this [s] show no progress bar.
 PROGRESS_AFTER = 2.0
+
+#: An automatic parallel build (``Parallel(workers=None)``) first builds serially this long [s].
+PROBE_SECONDS = 1.0
+
+#: ... and goes parallel when the rest would take longer than this [s] serially (starting local
+#: workers, each importing cspace_ompl and rebuilding the problem, costs ~2 s on 2 cores).
+PARALLEL_AFTER = 5.0
 
 
 # ============================================================================ progress bar
@@ -105,7 +115,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
               samples: int | None = None, budget: int | None = None, bound: str = "link",
               backend: str | None = None, seed: int = 0, progress: bool = True,
               checkpoint: str | Path | None = None, resume: bool = False,
-              checkpoint_every: float = CHECKPOINT_EVERY, chunk: int | None = None) -> CertifiedMap:
+              checkpoint_every: float = CHECKPOINT_EVERY, chunk: int | None = None,
+              parallel: Parallel | None = None, spec: ProblemSpec | None = None) -> CertifiedMap:
     """Build a certified map of a robot's C-space in a scene.
 
     Args:
@@ -119,15 +130,29 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         bound: Displacement bound kind: ``"global"``, ``"joint"`` or ``"link"``.
         backend: Distance backend (None: the robot's default).
         seed: Random seed (coverings).
-        progress: Show a progress bar on stderr for builds longer than ~2 s.
+        progress: Show a progress bar on stderr for builds longer than ~2 s (parallel builds:
+            over blocks, from the start).
         checkpoint: File for periodic partial maps (atomic writes).
         resume: Continue from ``checkpoint`` when it exists (it must be for the same robot, scene
             and parameters: otherwise :class:`MapMismatch`).
         checkpoint_every: Seconds between checkpoint writes.
         chunk: Distance queries per ``build_step`` call (default: adaptive, ~0.25 s per call).
+        parallel: Where a grid's cells are certified (:class:`cspace_ompl.parallel.Parallel`):
+            None or ``workers=1``: here, serially; ``workers=N`` or ``scheduler=ADDRESS``: in
+            blocks on a Dask cluster (:mod:`cspace_ompl.maps.parallel_build`); ``workers=None``
+            (automatic): serially for the first :data:`PROBE_SECONDS`, then on one local worker
+            per core when the rest would take longer than :data:`PARALLEL_AFTER` seconds. Trees
+            and coverings are always built serially. The map is the same bit for bit.
+        spec: The problem's definition (:class:`cspace_ompl.problem_spec.ProblemSpec`), which
+            the workers of a parallel build rebuild the robot and scene from; required when the
+            build goes parallel.
 
     Returns:
         The complete map; ``map.provenance`` is its provenance (``complete`` True).
+
+    Raises:
+        ConfigError: A parallel build without ``spec``.
+        SchedulerUnreachable: No Dask scheduler at ``parallel.scheduler``.
     """
     from ..distance import default_backend_name
 
@@ -136,52 +161,125 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
     params = cls.build_params(robot, resolution=resolution, r_min=r_min, samples=samples,
                               budget=budget, seed=seed)
     prov = provenance_for(robot, scene, method, params, bound, backend)
-    checkpoint = Path(checkpoint) if checkpoint is not None else None
+    saver = _Checkpoints(Path(checkpoint) if checkpoint is not None else None, prov,
+                         checkpoint_every)
 
     m: CertifiedMap | None = None
-    if resume and checkpoint is not None and checkpoint.is_file():
-        m = load_map(checkpoint, robot=robot, scene=scene, backend=backend)
+    if resume and saver.path is not None and saver.path.is_file():
+        m = load_map(saver.path, robot=robot, scene=scene, backend=backend)
         _check_same_build(m.provenance, prov)
-        logger.info("resuming %s build from %s (%s of %s done)", method, checkpoint,
+        logger.info("resuming %s build from %s (%s of %s done)", method, saver.path,
                     *m.build_progress())
-    elif resume and checkpoint is not None:
-        logger.info("no checkpoint at %s: starting a new build", checkpoint)
+    elif resume and saver.path is not None:
+        logger.info("no checkpoint at %s: starting a new build", saver.path)
     if m is None:
         m = cls.from_params(make_certifier(robot, scene, bound, backend), params)
 
-    bar = ProgressBar(f"{method} {robot.name}", enabled=progress)
+    parallel = parallel if parallel is not None else SERIAL
+    if not parallel.serial and not isinstance(m, UniformGrid):
+        logger.info("%s maps are built serially (see cspace_ompl.maps.parallel_build)", method)
+        parallel = SERIAL
+    if not parallel.serial and spec is None:
+        raise ConfigError("<argument>", "spec", "a parallel build needs the problem's definition "
+                          "for its workers: spec=ProblemSpec.from_file(problem_file)")
+    label = f"{method} {robot.name}"
+    try:
+        if parallel.serial:
+            _build_serial(m, ProgressBar(label, enabled=progress), saver, chunk)
+        else:
+            until = time.monotonic() + PROBE_SECONDS if parallel.automatic else None
+            before = m.build_progress()[0]
+            if until is not None:
+                _build_serial(m, ProgressBar(label, enabled=progress), saver, chunk, until)
+            if not m.complete and (until is None or _pays(m, before, PROBE_SECONDS)):
+                _build_blocks(m, parallel, spec, ProgressBar(
+                    f"{label} ({parallel.describe()})", unit="blocks", after=0.0,
+                    enabled=progress), saver)
+            elif not m.complete:
+                _build_serial(m, ProgressBar(label, enabled=progress), saver, chunk)
+    except KeyboardInterrupt:
+        if saver.path is not None:
+            saver.save(m, complete=False)
+            logger.warning("build interrupted: partial map saved to %s (resume with resume=True)",
+                           saver.path)
+        raise
+    prov = dict(prov, complete=True)
+    if saver.path is not None:
+        _save_checkpoint(m, saver.path, prov, complete=True)
+    m.provenance = prov
+    return m
+
+
+class _Checkpoints:
+    """Writes a partial map to ``path`` at most every ``every`` seconds."""
+
+    def __init__(self, path: Path | None, prov: dict, every: float) -> None:
+        self.path, self.prov, self.every = path, prov, every
+        self.last = time.monotonic()
+
+    def maybe_save(self, m: CertifiedMap) -> None:
+        if self.path is not None and time.monotonic() - self.last >= self.every:
+            self.save(m, complete=False)
+
+    def save(self, m: CertifiedMap, complete: bool) -> None:
+        if self.path is not None:
+            _save_checkpoint(m, self.path, self.prov, complete=complete)
+            self.last = time.monotonic()
+
+
+def _build_serial(m: CertifiedMap, bar: ProgressBar, saver: _Checkpoints, chunk: int | None,
+                  until: float | None = None) -> None:
+    """``build_step`` in chunks of ~STEP_SECONDS until the map is complete (or ``until``, a
+    ``time.monotonic()`` value, has passed)."""
     step = int(chunk) if chunk else 256
-    last_save = time.monotonic()
-    done = False
     try:
         while True:
             t = time.monotonic()
             done = m.build_step(step)
             dt = time.monotonic() - t
-            d, total = m.build_progress()
-            bar.update(d, total)
-            if done:
+            bar.update(*m.build_progress())
+            if done or (until is not None and time.monotonic() >= until):
                 break
             if not chunk:
                 # Aim at STEP_SECONDS per call (results do not depend on the chunking).
                 scale = STEP_SECONDS / dt if dt > 1e-4 else 4.0
                 step = int(min(max(step * min(max(scale, 0.25), 4.0), 16), 1 << 16))
-            if checkpoint is not None and time.monotonic() - last_save >= checkpoint_every:
-                _save_checkpoint(m, checkpoint, prov, complete=False)
-                last_save = time.monotonic()
-    except KeyboardInterrupt:
-        if checkpoint is not None:
-            _save_checkpoint(m, checkpoint, prov, complete=False)
-            logger.warning("build interrupted: partial map saved to %s (resume with resume=True)",
-                           checkpoint)
-        raise
+            saver.maybe_save(m)
     finally:
         bar.close(*m.build_progress())
-    prov = dict(prov, complete=True)
-    if checkpoint is not None:
-        _save_checkpoint(m, checkpoint, prov, complete=True)
-    m.provenance = prov
-    return m
+
+
+def _pays(m: CertifiedMap, before: int, spent: float) -> bool:
+    """True when the rest of the build, at the rate of its last ``spent`` seconds (which
+    took it from ``before`` units of work done), would take longer than PARALLEL_AFTER seconds
+    (then starting local workers pays)."""
+    done, total = m.build_progress()
+    rate = (done - before) / max(spent, 1e-9)
+    return rate <= 0 or (total - done) / rate > PARALLEL_AFTER
+
+
+def _build_blocks(m: UniformGrid, parallel: Parallel, spec: ProblemSpec, bar: ProgressBar,
+                  saver: _Checkpoints) -> None:
+    """Certify the grid's pending cells in blocks on a Dask cluster; checkpoint every few
+    seconds (a checkpoint holds every finished block)."""
+    from .parallel_build import build_grid_blocks, default_block
+
+    pending = m.build_progress()[1] - m.build_progress()[0]
+    with dask_client(parallel) as client:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        block = int(parallel.block or default_block(pending, workers))
+        logger.info("grid: %d cells in blocks of %d on %s", pending, block, parallel.describe())
+        progress = [0, 0]
+
+        def on_block(done: int, total: int) -> None:
+            progress[:] = [done, total]
+            bar.update(done, total)
+            saver.maybe_save(m)
+
+        try:
+            build_grid_blocks(m, client, spec, block, on_block)
+        finally:
+            bar.close(*progress)
 
 
 def _save_checkpoint(m: CertifiedMap, path: Path, prov: dict, complete: bool) -> None:
@@ -201,4 +299,4 @@ def _check_same_build(found: dict, expected: dict) -> None:
                           json.dumps(got, sort_keys=True))
 
 
-__all__ = ["CHECKPOINT_EVERY", "ProgressBar", "build_map"]
+__all__ = ["CHECKPOINT_EVERY", "PARALLEL_AFTER", "PROBE_SECONDS", "ProgressBar", "build_map"]

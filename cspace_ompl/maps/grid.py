@@ -142,6 +142,9 @@ class UniformGrid(CertifiedMap):
             for j in range(n)
         )
         self._scalar: dict = {}  # compiled scalar lookups by item access, see point_lookup
+        # Cell ranges [a, b) beyond next_cell certified out of order (parallel builds), sorted
+        # and disjoint; every cell below next_cell is certified.
+        self._done: list[tuple[int, int]] = []
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -189,6 +192,17 @@ class UniformGrid(CertifiedMap):
                    margins, 0, batch)
 
     @classmethod
+    def certifying(cls, certifier: Certifier, resolution: Sequence[int],
+                   inflation: float = INFLATION) -> "UniformGrid":
+        """A grid of these cells that stores none of them: it only serves :meth:`certify_cells`
+        (a worker of a parallel build, which sends its blocks back to the grid being built)."""
+        robot = certifier.robot
+        empty = np.zeros(0, dtype=np.uint8)
+        return cls(certifier, robot, np.asarray(resolution, dtype=np.int64), robot.lower,
+                   robot.upper, certifier.bound.kind, empty, np.zeros(0), 0, DEFAULT_BATCH,
+                   inflation)
+
+    @classmethod
     def build_params(cls, robot, *, resolution=None, r_min=None, samples=None, budget=None,
                      seed: int = 0) -> dict:
         """``{"resolution": [N_1, ..., N_n]}`` (default :func:`default_resolution`)."""
@@ -211,26 +225,77 @@ class UniformGrid(CertifiedMap):
         return grid
 
     def build_step(self, max_queries: int) -> bool:
-        """Certify up to ``max_queries`` more cells (C order); True when every cell is done."""
+        """Certify up to ``max_queries`` more cells (C order, skipping ranges certified out of
+        order by :meth:`apply_cells`); True when every cell is done."""
         if self.next_cell >= self.total:
             return True
         if self.certifier is None:
             raise MapFileError("this grid was loaded without a certifier and cannot be built further")
-        stop = min(self.total, self.next_cell + max(0, int(max_queries)))
-        half = (self.h / 2.0) * (1.0 + self.inflation)
-        while self.next_cell < stop:
+        left = max(0, int(max_queries))
+        while left > 0 and self.next_cell < self.total:
             i0 = self.next_cell
-            i1 = min(stop, i0 + self.batch)
-            centres = self.centres(np.arange(i0, i1, dtype=np.int64))
-            res = self.certifier.certify_boxes(centres, half)
-            self.labels_flat[i0:i1] = res.labels
-            self.margins[i0:i1] = res.margin
+            i1 = min(self.total, i0 + left, self._done[0][0] if self._done else self.total)
+            labels, margins = self.certify_cells(i0, i1)
+            self.labels_flat[i0:i1] = labels
+            self.margins[i0:i1] = margins
+            left -= i1 - i0
             self.next_cell = i1
+            self._advance()
         return self.next_cell >= self.total
+
+    def certify_cells(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray]:
+        """Labels (uint8) and margins [m] of cells ``start .. stop - 1`` (C order), certified in
+        calls of at most :attr:`batch` cells; nothing is stored (:meth:`apply_cells` does).
+
+        A cell's label and margin depend on its index alone, never on which cells are certified
+        with it, so blocks certified anywhere and applied in any order give the serial grid.
+        """
+        if self.certifier is None:
+            raise MapFileError("this grid was loaded without a certifier and cannot be built further")
+        start, stop = int(start), int(stop)
+        if not 0 <= start <= stop <= self.total:
+            raise ValueError(f"cell range {start}..{stop} is outside 0..{self.total}")
+        labels = np.empty(stop - start, dtype=np.uint8)
+        margins = np.empty(stop - start, dtype=np.float64)
+        half = (self.h / 2.0) * (1.0 + self.inflation)
+        for i0 in range(start, stop, self.batch):
+            i1 = min(stop, i0 + self.batch)
+            res = self.certifier.certify_boxes(self.centres(np.arange(i0, i1, dtype=np.int64)), half)
+            labels[i0 - start:i1 - start] = res.labels
+            margins[i0 - start:i1 - start] = res.margin
+        return labels, margins
+
+    def apply_cells(self, start: int, stop: int, labels: np.ndarray, margins: np.ndarray) -> None:
+        """Store the result of :meth:`certify_cells` for cells ``start .. stop - 1``, a range not
+        yet certified (:meth:`pending_ranges`)."""
+        start, stop = int(start), int(stop)
+        if any(a < stop and start < b for a, b in self._done) or start < self.next_cell \
+                or stop > self.total:
+            raise ValueError(f"cell range {start}..{stop} is not pending")
+        self.labels_flat[start:stop] = labels
+        self.margins[start:stop] = margins
+        self._done.append((start, stop))
+        self._done.sort()
+        self._advance()
+
+    def _advance(self) -> None:
+        """Merge the out-of-order ranges that touch the certified prefix into it."""
+        done = self._done
+        while done and done[0][0] <= self.next_cell:
+            self.next_cell = max(self.next_cell, done.pop(0)[1])
+
+    def pending_ranges(self) -> list[tuple[int, int]]:
+        """The ranges ``[a, b)`` of cells not yet certified, in order."""
+        out, at = [], self.next_cell
+        for a, b in self._done + [(self.total, self.total)]:
+            if a > at:
+                out.append((at, a))
+            at = max(at, b)
+        return out
 
     def build_progress(self) -> tuple[int, int]:
         """(cells certified, cells in total)."""
-        return self.next_cell, self.total
+        return self.next_cell + sum(b - a for a, b in self._done), self.total
 
     @property
     def complete(self) -> bool:
@@ -707,6 +772,8 @@ class UniformGrid(CertifiedMap):
             "inflation": np.array(self.inflation, dtype=np.float64),
             "joint_names": np.array(self.robot.joint_names, dtype=np.str_),
             **self.identity().to_arrays(),
+            # Only a parallel build's checkpoint has cells certified out of order.
+            **({"done_ranges": np.array(self._done, dtype=np.int64)} if self._done else {}),
         }
 
     @classmethod
@@ -745,8 +812,17 @@ class UniformGrid(CertifiedMap):
         inflation = float(arrays["inflation"]) if "inflation" in arrays else INFLATION
         if not 0.0 < inflation < 1e-3:
             raise MapFileError(f"grid inflation {inflation} is outside (0, 1e-3)")
-        return cls(certifier, robot, res.astype(np.int64), lower, upper, bound_kind,
+        grid = cls(certifier, robot, res.astype(np.int64), lower, upper, bound_kind,
                    labels.copy(), margins.copy(), next_cell, batch, inflation)
+        done = np.asarray(arrays.get("done_ranges", np.zeros((0, 2))), dtype=np.int64)
+        if done.size:
+            if done.ndim != 2 or done.shape[1] != 2 or np.any(done[:, 0] >= done[:, 1]) \
+                    or np.any(done[1:, 0] < done[:-1, 1]) or done[0, 0] <= next_cell \
+                    or done[-1, 1] > total:
+                raise MapFileError("grid done_ranges must be sorted disjoint ranges beyond "
+                                   f"next_cell {next_cell} and within {total} cells")
+            grid._done = [(int(a), int(b)) for a, b in done]
+        return grid
 
 
 def default_resolution(n: int) -> int:

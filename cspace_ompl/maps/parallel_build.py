@@ -1,0 +1,142 @@
+"""Parallel map builds on Dask: a grid's cells in blocks, one task per block.
+
+Grids. Every cell's label and margin depend on the cell alone (:meth:`UniformGrid.certify_cells`),
+so the cells still to certify (:meth:`UniformGrid.pending_ranges`) are cut into blocks of
+consecutive flat indices, each block is one task, and each result is stored by
+:meth:`UniformGrid.apply_cells` as it arrives, in whatever order: the merged grid equals the serial
+build bit for bit. A task carries the problem's definition (:class:`ProblemSpec`) and a
+:class:`CellTask`; a worker rebuilds the problem and its certifier once (cached per process by
+the spec's digest, the bound and the backend) and checks the robot and scene hashes against the
+client's before it certifies anything.
+
+Block size (:func:`default_block`). A task costs a fixed overhead (scheduling and messages:
+measured ~2 ms on one machine, ``scripts/bench_parallel.py``) plus its cells. Blocks of at least
+:data:`MIN_BLOCK` cells keep that overhead below a few percent for the cheapest problems (planar
+arms: ~3 us per cell), and about :data:`BLOCKS_PER_WORKER` blocks per worker balance the load
+(the last blocks finish while others still run) and give a checkpoint or a retried task little
+work to redo.
+
+Trees and coverings are built serially: a tree's refinement round (16 boxes, 32 queries, about
+1 ms on a planar arm) is chosen from the results of the round before, and a covering's round of
+256 candidates depends on the balls of the round before (which candidates it skips); a round is
+an order of magnitude below what a task must carry to pay for its overhead, and batching rounds
+would change which boxes are split or which samples are skipped.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..parallel import run_tasks
+from ..problem_spec import ProblemSpec
+from .cells import Certifier, make_certifier
+from .grid import UniformGrid
+
+__all__ = ["BLOCKS_PER_WORKER", "CellTask", "MIN_BLOCK", "block_ranges", "build_grid_blocks",
+           "certify_block", "default_block"]
+
+#: Smallest grid block [cells] a task gets (the last block of a range may be smaller).
+MIN_BLOCK = 8192
+
+#: Largest grid block [cells]: keeps a task's result (9 bytes a cell) to ~10 MB.
+MAX_BLOCK = 1 << 20
+
+#: Blocks per worker a build aims at.
+BLOCKS_PER_WORKER = 8
+
+_CERTIFIERS: dict[tuple[str, str, str], Certifier] = {}
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class CellTask:
+    """What a worker needs, besides the problem, to certify cells of one grid.
+
+    Attributes:
+        robot_hash, scene_hash: The client's ``content_hash()`` values; a worker whose rebuilt
+            problem hashes otherwise refuses the task.
+        bound: Displacement bound kind.
+        backend: Distance backend name.
+        resolution: Cells per joint.
+        inflation: The grid's relative cell inflation (:data:`cspace_ompl.maps.grid.INFLATION`).
+    """
+
+    robot_hash: str
+    scene_hash: str
+    bound: str
+    backend: str
+    resolution: tuple[int, ...]
+    inflation: float
+
+    @classmethod
+    def of(cls, grid: UniformGrid) -> "CellTask":
+        cert = grid.certifier
+        return cls(grid.robot.content_hash(), cert.distance.scene.content_hash(),
+                   cert.bound.kind, cert.distance.name,
+                   tuple(int(v) for v in grid.resolution), float(grid.inflation))
+
+
+def worker_certifier(spec: ProblemSpec, robot_hash: str, scene_hash: str, bound: str,
+                     backend: str) -> Certifier:
+    """The certifier of the spec's problem in this process (built once, then cached)."""
+    key = (spec.digest, bound, backend)
+    with _LOCK:
+        cert = _CERTIFIERS.get(key)
+        if cert is None:
+            problem = spec.load(robot_hash, scene_hash)
+            cert = make_certifier(problem.robot, problem.scene, bound, backend)
+            _CERTIFIERS[key] = cert
+    spec.load(robot_hash, scene_hash)  # cached: checks the hashes of every task
+    return cert
+
+
+def certify_block(spec: ProblemSpec, task: CellTask, start: int,
+                  stop: int) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """A worker's task: labels (uint8) and margins [m] of grid cells ``start .. stop - 1``."""
+    cert = worker_certifier(spec, task.robot_hash, task.scene_hash, task.bound, task.backend)
+    grid = UniformGrid.certifying(cert, task.resolution, task.inflation)
+    labels, margins = grid.certify_cells(start, stop)
+    return start, stop, labels, margins
+
+
+def default_block(cells: int, workers: int) -> int:
+    """Cells per block for ``cells`` pending cells on ``workers`` workers (module docstring)."""
+    want = math.ceil(cells / max(1, workers * BLOCKS_PER_WORKER))
+    return int(min(max(want, MIN_BLOCK), MAX_BLOCK))
+
+
+def block_ranges(pending: list[tuple[int, int]], block: int) -> list[tuple[int, int]]:
+    """The pending ranges cut into blocks of at most ``block`` cells, in order."""
+    out = []
+    for a, b in pending:
+        out.extend((s, min(b, s + block)) for s in range(a, b, block))
+    return out
+
+
+def build_grid_blocks(grid: UniformGrid, client, spec: ProblemSpec, block: int,
+                      on_block: Callable[[int, int], None]) -> None:
+    """Certify every pending cell of ``grid`` on the cluster, block by block.
+
+    Args:
+        grid: The grid being built (its certifier is the client's).
+        client: A ``distributed.Client``.
+        spec: The definition of the grid's problem.
+        block: Cells per task.
+        on_block: Called after each block is stored, with (blocks done, blocks in total).
+    """
+    ranges = block_ranges(grid.pending_ranges(), block)
+    task = CellTask.of(grid)
+    done = 0
+
+    def store(_i: int, result: tuple[int, int, np.ndarray, np.ndarray]) -> None:
+        nonlocal done
+        grid.apply_cells(*result)
+        done += 1
+        on_block(done, len(ranges))
+
+    run_tasks(client, certify_block, [(spec, task, a, b) for a, b in ranges], store)
