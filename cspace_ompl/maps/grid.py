@@ -145,6 +145,8 @@ class UniformGrid(CertifiedMap):
         # Cell ranges [a, b) beyond next_cell certified out of order (parallel builds), sorted
         # and disjoint; every cell below next_cell is certified.
         self._done: list[tuple[int, int]] = []
+        # The last cell this grid had the certifier evaluate (None: none yet), see certify_cells.
+        self._last: int | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -249,6 +251,12 @@ class UniformGrid(CertifiedMap):
 
         A cell's label and margin depend on its index alone, never on which cells are certified
         with it, so blocks certified anywhere and applied in any order give the serial grid.
+        One caveat, and how it is met: coal's GJK/EPA warm-start from the previous query of each
+        pair, which moves its answers by an ulp or so (:mod:`cspace_ompl.distance.coal_`). The
+        serial build evaluates cell i right after cell i - 1 (cell 0 first, on a new certifier),
+        so a range that does not continue this grid's last evaluation first re-evaluates cell
+        ``start - 1`` (one discarded query) to put the backend in that state; a range starting
+        at cell 0 needs a new certifier (the workers of a parallel build make one).
         """
         if self.certifier is None:
             raise MapFileError("this grid was loaded without a certifier and cannot be built further")
@@ -258,6 +266,9 @@ class UniformGrid(CertifiedMap):
         labels = np.empty(stop - start, dtype=np.uint8)
         margins = np.empty(stop - start, dtype=np.float64)
         half = (self.h / 2.0) * (1.0 + self.inflation)
+        if start > 0 and self._last != start - 1 and start < stop:
+            self.certifier.certify_boxes(self.centres(np.array([start - 1])), half)
+        self._last = stop - 1 if stop > start else self._last
         for i0 in range(start, stop, self.batch):
             i1 = min(stop, i0 + self.batch)
             res = self.certifier.certify_boxes(self.centres(np.arange(i0, i1, dtype=np.int64)), half)
@@ -487,7 +498,7 @@ class UniformGrid(CertifiedMap):
     @property
     def queries(self) -> int:
         """Distance queries spent: one per certified cell."""
-        return self.next_cell
+        return self.build_progress()[0]
 
     # ------------------------------------------------------------------ segments
     def _segment_units(self, qa, qb) -> tuple[list[float], list[float]] | None:

@@ -97,8 +97,14 @@ def worker_certifier(spec: ProblemSpec, robot_hash: str, scene_hash: str, bound:
 
 def certify_block(spec: ProblemSpec, task: CellTask, start: int,
                   stop: int) -> tuple[int, int, np.ndarray, np.ndarray]:
-    """A worker's task: labels (uint8) and margins [m] of grid cells ``start .. stop - 1``."""
+    """A worker's task: labels (uint8) and margins [m] of grid cells ``start .. stop - 1``.
+
+    The block starting at cell 0 gets a new certifier, as the serial build's first cell does
+    (:meth:`UniformGrid.certify_cells`: coal's warm starts)."""
     cert = worker_certifier(spec, task.robot_hash, task.scene_hash, task.bound, task.backend)
+    if start == 0:
+        problem = spec.load(task.robot_hash, task.scene_hash)
+        cert = make_certifier(problem.robot, problem.scene, task.bound, task.backend)
     grid = UniformGrid.certifying(cert, task.resolution, task.inflation)
     labels, margins = grid.certify_cells(start, stop)
     return start, stop, labels, margins

@@ -1,0 +1,230 @@
+"""Parallel grid builds on Dask equal the serial build bit for bit.
+
+* a 2-worker ``LocalCluster``: planar, coal and fcl backends, the Panda, blocks much smaller than
+  the serial batches (so the cells are certified in other company than serially);
+* ``dask scheduler`` and ``dask worker`` started as processes on 127.0.0.1: the CLI builds through
+  ``--scheduler`` while the worker process is killed after the first block (its nanny starts a
+  new one, Dask reruns the lost tasks) and the map is still the serial one;
+* an interrupted parallel build resumes (in parallel, or serially) to the same map;
+* an unreachable scheduler is one ``error:`` line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cspace_ompl.cli import main
+from cspace_ompl.errors import SchedulerUnreachable
+from cspace_ompl.maps.build import build_map
+from cspace_ompl.maps.grid import UniformGrid
+from cspace_ompl.maps.io import load_map, read_arrays
+from cspace_ompl.parallel import Parallel, dask_client
+from cspace_ompl.problem import load_problem
+from cspace_ompl.problem_spec import ProblemSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+THREE = ROOT / "configs/problems/three_link.yaml"
+PANDA = ROOT / "configs/problems/panda_table_shelf.yaml"
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _arrays(m) -> dict[str, np.ndarray]:
+    return m.to_arrays()
+
+
+def _assert_same(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None:
+    a = {k: v for k, v in a.items() if k not in ("provenance", "format_version")}
+    b = {k: v for k, v in b.items() if k not in ("provenance", "format_version")}
+    assert sorted(a) == sorted(b)
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        assert (x.dtype, x.shape, x.tobytes()) == (y.dtype, y.shape, y.tobytes()), k
+
+
+def _serial(path: Path, resolution: int, backend: str | None = None, **kw):
+    p = load_problem(path)
+    return build_map(p.robot, p.scene, method="grid", resolution=resolution,
+                     backend=backend or p.backend, progress=False, **kw)
+
+
+def _parallel(path: Path, resolution: int, parallel: Parallel, backend: str | None = None, **kw):
+    p = load_problem(path)
+    return build_map(p.robot, p.scene, method="grid", resolution=resolution,
+                     backend=backend or p.backend, progress=False, parallel=parallel,
+                     spec=ProblemSpec.from_file(path, problem=p), **kw)
+
+
+@pytest.fixture(scope="module")
+def local_cluster():
+    """A 2-worker LocalCluster shared by this module's tests (its address)."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.mark.parametrize("path, resolution, backend, block", [
+    (THREE, 24, None, 1000),       # planar backend, 14 blocks
+    (THREE, 12, "coal", 100),
+    (THREE, 6, "fcl", 50),
+    (PANDA, 2, None, 16),          # 7 joints, coal meshes, 8 blocks of 16 cells
+])
+def test_local_cluster_build_equals_serial(local_cluster, path, resolution, backend, block):
+    serial = _serial(path, resolution, backend)
+    par = _parallel(path, resolution, Parallel(scheduler=local_cluster, block=block), backend)
+    _assert_same(_arrays(serial), _arrays(par))
+    assert par.provenance["params"] == serial.provenance["params"]
+
+
+def test_trees_and_coverings_stay_serial_and_equal(local_cluster):
+    """Their rounds are too small to pay for a task (maps/parallel_build.py): asked for a parallel
+    build they build here, the same map."""
+    p = load_problem(THREE)
+    for method, kw in (("tree", {"budget": 600}), ("covering", {"samples": 300})):
+        a = build_map(p.robot, p.scene, method=method, backend=p.backend, progress=False, **kw)
+        b = build_map(p.robot, p.scene, method=method, backend=p.backend, progress=False,
+                      parallel=Parallel(scheduler=local_cluster), **kw)
+        _assert_same(_arrays(a), _arrays(b))
+
+
+def test_interrupted_parallel_build_resumes_to_the_same_map(local_cluster, tmp_path,
+                                                           monkeypatch):
+    serial = _serial(THREE, 20)
+    partial = tmp_path / "m.partial"
+    applied = []
+    real_apply = UniformGrid.apply_cells
+
+    def interrupt_after_three(self, *args):
+        if len(applied) == 3:
+            raise KeyboardInterrupt
+        applied.append(args[:2])
+        real_apply(self, *args)
+
+    par = Parallel(scheduler=local_cluster, block=500)
+    monkeypatch.setattr(UniformGrid, "apply_cells", interrupt_after_three)
+    with pytest.raises(KeyboardInterrupt):
+        _parallel(THREE, 20, par, checkpoint=partial)
+    monkeypatch.undo()
+    p = load_problem(THREE)
+    saved = load_map(partial, robot=p.robot, scene=p.scene)
+    assert saved.build_progress() == (1500, 8000) and not saved.provenance["complete"]
+    assert sum(b - a for a, b in saved.pending_ranges()) == 6500
+    assert sorted(applied) == sorted(set(applied))
+    # Resumed in parallel, and (from the same checkpoint) serially: both give the serial map.
+    copy = tmp_path / "copy.partial"
+    copy.write_bytes(partial.read_bytes())
+    resumed = _parallel(THREE, 20, par, checkpoint=partial, resume=True)
+    _assert_same(_arrays(serial), _arrays(resumed))
+    resumed_serially = _serial(THREE, 20, checkpoint=copy, resume=True)
+    _assert_same(_arrays(serial), _arrays(resumed_serially))
+
+
+def test_out_of_order_blocks_then_serial_steps_give_the_serial_grid():
+    p = load_problem(THREE)
+    serial = _serial(THREE, 10)
+    from cspace_ompl.maps.cells import make_certifier
+
+    g = UniformGrid.start(make_certifier(p.robot, p.scene, "link", p.backend), 10)
+    for a, b in ((700, 800), (100, 300), (950, 1000)):
+        g.apply_cells(a, b, *g.certify_cells(a, b))
+    assert g.pending_ranges() == [(0, 100), (300, 700), (800, 950)]
+    assert g.build_progress() == (350, 1000)
+    with pytest.raises(ValueError):
+        g.apply_cells(250, 350, *g.certify_cells(250, 350))  # overlaps a finished range
+    while not g.build_step(64):
+        pass
+    _assert_same(_arrays(serial), _arrays(g))
+
+
+# ------------------------------------------------------------------ scheduler + worker processes
+@pytest.fixture
+def dask_processes(tmp_path):
+    """``dask scheduler`` and one ``dask worker`` (one thread, behind a nanny) on 127.0.0.1;
+    both process groups are killed at the end."""
+    sched_file = tmp_path / "scheduler.json"
+    procs = []
+
+    def start(*args: str) -> subprocess.Popen:
+        p = subprocess.Popen([str(DASK), *args], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, start_new_session=True, cwd=tmp_path)
+        procs.append(p)
+        return p
+
+    try:
+        start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+              "--scheduler-file", str(sched_file))
+        deadline = time.monotonic() + 60
+        while not sched_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        start("worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+              "--host", "127.0.0.1", "--death-timeout", "60")
+        yield address
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait(timeout=30)
+
+
+def test_cli_builds_through_a_scheduler_and_survives_a_killed_worker(
+        dask_processes, tmp_path, monkeypatch, capsys):
+    from distributed import Client
+
+    with Client(dask_processes, timeout="30s") as watcher:
+        watcher.wait_for_workers(1, timeout=60)
+        (pid,) = watcher.run(os.getpid).values()
+        killed = []
+        real_apply = UniformGrid.apply_cells
+
+        def kill_worker_after_first_block(self, *args):
+            real_apply(self, *args)
+            if not killed:
+                os.kill(pid, signal.SIGKILL)
+                killed.append(self.build_progress())
+
+        monkeypatch.setattr(UniformGrid, "apply_cells", kill_worker_after_first_block)
+        out = tmp_path / "m.npz"
+        code = main(["build", str(THREE), "--method", "grid", "--resolution", "16",
+                     "--backend", "fcl", "--block", "128", "--scheduler", dask_processes,
+                     "--out", str(out)])
+        monkeypatch.undo()
+        _, err = capsys.readouterr()
+        assert code == 0
+        (after_kill,) = killed
+        assert after_kill[0] < after_kill[1]  # the worker died with most of the build to do
+        (new_pid,) = watcher.run(os.getpid).values()
+        assert new_pid != pid  # the nanny started a new worker, which finished the build
+    assert "Traceback" not in err and "CommClosedError" not in err
+    serial = _serial(THREE, 16, "fcl")
+    _assert_same(_arrays(serial), read_arrays(out))
+    assert json.loads(str(read_arrays(out)["provenance"]))["complete"] is True
+
+
+def test_unreachable_scheduler_is_one_error_line(tmp_path, capsys):
+    code = main(["build", str(THREE), "--method", "grid", "--resolution", "8",
+                 "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "m.npz")])
+    out, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: Dask scheduler ")
+    with pytest.raises(SchedulerUnreachable):
+        with dask_client(Parallel(scheduler="tcp://127.0.0.1:1")):
+            pass
+
+
+def test_bad_worker_count_is_one_error_line(tmp_path, capsys):
+    code = main(["build", str(THREE), "--resolution", "8", "--workers", "0",
+                 "--out", str(tmp_path / "m.npz")])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "workers must be at least 1" in err
