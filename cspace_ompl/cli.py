@@ -142,8 +142,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     params = _method_params(args)
     backend = _backend(args, problem)
     parallel = _parallel(args)
-    spec = None if parallel.serial else ProblemSpec.from_file(args.problem, robot=args.robot,
-                                                              problem=problem)
+    spec = None if parallel.serial else ProblemSpec.from_file(args.problem, robot=args.robot)
     m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                   backend=backend, seed=args.seed, progress=not args.quiet,
                   checkpoint=args.out + ".partial", resume=args.resume, parallel=parallel,
@@ -256,6 +255,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------- bench
+def _sweep_parallel(args: argparse.Namespace):
+    """A sweep runs serially unless --workers or --scheduler says otherwise (its times are
+    then measured while runs share the machine)."""
+    from .parallel import Parallel
+
+    return Parallel(workers=args.workers or 1, scheduler=args.scheduler)
+
+
 def cmd_bench_completeness(args: argparse.Namespace) -> int:
     from .bench import CompletenessOptions, Outputs, run_completeness
 
@@ -264,7 +271,7 @@ def cmd_bench_completeness(args: argparse.Namespace) -> int:
                                   trials=args.trials, time=args.time, seed=args.seed,
                                   backend=args.backend)
     run_completeness(args.problem, Outputs(args.out, args.plot, args.ompl_log), options,
-                     robot=args.robot)
+                     robot=args.robot, parallel=_sweep_parallel(args))
     return EXIT_OK
 
 
@@ -274,7 +281,8 @@ def cmd_bench_mbm(args: argparse.Namespace) -> int:
     options = MbmOptions(robot=args.robot, approxes=args.approx, limit=args.limit,
                          time=args.time, seed=args.seed, planner=args.planner,
                          baseline=args.baseline)
-    run_mbm(args.dir, Outputs(args.out, args.plot, args.ompl_log), options)
+    run_mbm(args.dir, Outputs(args.out, args.plot, args.ompl_log), options,
+            parallel=_sweep_parallel(args))
     return EXIT_OK
 
 
@@ -323,6 +331,13 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--scheduler", metavar="ADDRESS",
                         help="an existing Dask scheduler (tcp://host:8786) to run on instead of "
                              "local workers (README: Running on a cluster)")
+
+    def sweep_parallel_args(sp, task):
+        sp.add_argument("--workers", type=int, metavar="N",
+                        help=f"run each {task} as a task on N local Dask worker processes "
+                             "(default 1: one run at a time, no Dask)")
+        sp.add_argument("--scheduler", metavar="ADDRESS",
+                        help="an existing Dask scheduler (tcp://host:8786) to run the tasks on")
 
     def map_params(sp, default_method):
         from .maps.registry import map_kinds
@@ -418,6 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--out", required=True, metavar="RESULTS.csv")
     bp.add_argument("--plot", metavar="RESULTS.png")
     bp.add_argument("--ompl-log", metavar="RESULTS.log", help="also write an OMPL benchmark log")
+    sweep_parallel_args(bp, "(resolution, bound, approximation, trial)")
     bp.set_defaults(func=cmd_bench_completeness)
     bp = bsub.add_parser("mbm", help="run a MotionBenchMaker problem folder")
     bp.add_argument("dir", help="folder of requestNNNN.yaml / sceneNNNN.yaml pairs")
@@ -432,6 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--out", required=True, metavar="RESULTS.csv")
     bp.add_argument("--plot", metavar="RESULTS.png")
     bp.add_argument("--ompl-log", metavar="RESULTS.log", help="also write an OMPL benchmark log")
+    sweep_parallel_args(bp, "(problem, mode)")
     bp.set_defaults(func=cmd_bench_mbm)
     return p
 

@@ -29,7 +29,8 @@ from urllib.parse import urlsplit
 
 from .errors import ClusterError, CSpaceError, SchedulerUnreachable
 
-__all__ = ["Parallel", "SERIAL", "dask_client", "machine_cores", "run_tasks", "worker_call"]
+__all__ = ["Parallel", "SERIAL", "completed", "dask_client", "machine_cores", "run_tasks", "submit",
+           "worker_call"]
 
 #: Seconds to wait for workers to join an existing scheduler that has none.
 WORKER_WAIT = 60.0
@@ -208,21 +209,32 @@ def worker_call(fn: Callable[..., Any], *args: Any) -> Any:
         raise ClusterError("Dask worker", f"{type(exc).__name__}: {exc}") from None
 
 
-def run_tasks(client, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
-              on_result: Callable[[int, Any], None]) -> None:
-    """Run ``fn(*calls[i])`` for every i on the cluster; ``on_result(i, result)`` is called in
-    this process as each task finishes (in completion order).
+def submit(client, fn: Callable[..., Any], *args: Any):
+    """A future of ``fn(*args)`` on the cluster (through :func:`worker_call`); ``args`` may hold
+    other futures (Dask hands the task their results and reruns them if a worker loses them)."""
+    return client.submit(worker_call, fn, *args, pure=False)
 
-    A task that raises stops the run with that error; on any exception (Ctrl-C included) the
-    tasks not yet finished are cancelled before it propagates.
-    """
+
+def completed(client, futures: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    """``(index, result)`` of each future as it finishes. A task that raises stops the
+    iteration with its error; on any exception (Ctrl-C included) the futures not yet finished
+    are cancelled before it propagates."""
     from distributed import as_completed
 
-    futures = [client.submit(worker_call, fn, *args, pure=False) for args in calls]
     index = {f.key: i for i, f in enumerate(futures)}
     try:
         for future, result in as_completed(futures, loop=client.loop, with_results=True):
-            on_result(index[future.key], result)
+            yield index[future.key], result
     except BaseException:
-        client.cancel(futures)
+        client.cancel(list(futures))
         raise
+
+
+def run_tasks(client, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
+              on_result: Callable[[int, Any], None]) -> None:
+    """Run ``fn(*calls[i])`` for every i on the cluster; ``on_result(i, result)`` is called in
+    this process as each task finishes (in completion order); errors as :func:`completed`."""
+    futures = [submit(client, fn, *args) for args in calls]
+    with contextlib.closing(completed(client, futures)) as results:
+        for i, result in results:
+            on_result(i, result)

@@ -36,6 +36,8 @@ from pathlib import Path, PurePosixPath
 from .errors import ConfigError
 from .fields import read_yaml
 from .problem import Problem, load_problem
+from .robot import load_robot
+from .scene import load_scene
 
 __all__ = ["ProblemSpec", "problem_files"]
 
@@ -76,51 +78,54 @@ def _robot_yaml_files(path: Path) -> list[Path]:
 
 
 def _robot_files(robot_spec: object, base: Path) -> list[Path]:
-    """The files of a robot given as in a problem file (a name: none)."""
+    """The files of a robot given as in a problem file (a name: none), with its meshes."""
     f = _relative_file(base, robot_spec)
     if f is None:
         return []
-    return _robot_yaml_files(f) if f.suffix in (".yaml", ".yml") else [f]
-
-
-def _mesh_files(problem: Problem) -> list[Path]:
-    """Mesh files of the robot's collision geometry and of the scene (obstacles, attached)."""
-    out = []
-    for go in problem.robot.geom_model.geometryObjects:
+    files = _robot_yaml_files(f) if f.suffix in (".yaml", ".yml") else [f]
+    robot = load_robot(f)
+    for go in robot.geom_model.geometryObjects:
         mesh = str(getattr(go, "meshPath", "") or "")
         if mesh and Path(mesh).is_file():
-            out.append(Path(mesh).resolve())
-    shapes = list(problem.scene.obstacles)
-    for a in problem.scene.attached:
+            files.append(Path(mesh))
+    return files
+
+
+def _scene_files(scene_file: Path) -> list[Path]:
+    """A scene file and the mesh files of its obstacles and attached objects."""
+    scene = load_scene(scene_file)
+    shapes = list(scene.obstacles)
+    for a in scene.attached:
         shapes.extend(a.shapes)
-    out.extend(Path(o.mesh_file).resolve() for o in shapes if o.mesh_file)
-    return out
+    return [scene_file] + [Path(o.mesh_file) for o in shapes if o.mesh_file]
 
 
-def problem_files(path: str | os.PathLike, problem: Problem,
-                  robot: str | None = None) -> list[Path]:
+def problem_files(path: str | os.PathLike, robot: str | None = None) -> list[Path]:
     """Every file a problem is read from (module docstring), resolved, installed ones left out.
 
     Args:
         path: The problem file.
-        problem: The problem loaded from it (its meshes are listed from the loaded geometry).
-        robot: The robot override it was loaded with (a name or a file), or None.
+        robot: The robot override it is loaded with (a name or a file relative to the current
+            folder), or None.
+
+    Raises:
+        ConfigError: A file it names cannot be read.
     """
     p = Path(path).resolve()
     doc = read_yaml(p)
     files = [p]
     if "start_state" in doc or "goal_constraints" in doc:
-        files.append(p.parent / f"scene{p.stem[len('request'):]}{p.suffix}")
+        scene = p.parent / f"scene{p.stem[len('request'):]}{p.suffix}"
+        files += _scene_files(scene) if scene.is_file() else []
     else:
         if robot is None:
             files += _robot_files(doc.get("robot"), p.parent)
-        for key in ("srdf", "scene"):
-            f = _relative_file(p.parent, doc.get(key))
-            if f is not None:
-                files.append(f)
+        srdf = _relative_file(p.parent, doc.get("srdf"))
+        files += [srdf] if srdf is not None else []
+        scene = _relative_file(p.parent, doc.get("scene"))
+        files += _scene_files(scene) if scene is not None else []
     if robot is not None:
         files += _robot_files(robot, Path.cwd())
-    files += _mesh_files(problem)
     roots = _installed_roots()
     seen: dict[Path, None] = {}
     for f in files:
@@ -156,26 +161,23 @@ class ProblemSpec:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_file(cls, path: str | os.PathLike, robot: str | None = None,
-                  problem: Problem | None = None) -> "ProblemSpec":
-        """The spec of a problem file, as :func:`cspace_ompl.problem.load_problem` reads it.
+    def from_file(cls, path: str | os.PathLike, robot: str | None = None) -> "ProblemSpec":
+        """The spec of a problem file, as :func:`cspace_ompl.problem.load_problem` reads it
+        (only the scene, and a robot given as a file, are loaded to list their meshes).
 
         Args:
             path: Our problem YAML or a MotionBenchMaker request.
             robot: The ``robot`` argument of ``load_problem`` (a name, or a file relative to the
                 current folder), or None.
-            problem: The problem already loaded from it (saves loading it again), or None.
 
         Raises:
-            ConfigError: The problem cannot be loaded (as ``load_problem``).
+            ConfigError: A file it names cannot be read.
         """
-        if problem is None:
-            problem = load_problem(path, robot=robot)
-        files = problem_files(path, problem, robot)
+        files = problem_files(path, robot)
         root = Path(os.path.commonpath([str(f.parent) for f in files]))
 
         def rel(f: Path) -> str:
-            return PurePosixPath(f.relative_to(root).as_posix()).as_posix()
+            return f.relative_to(root).as_posix()
 
         robot_file = _relative_file(Path.cwd(), robot) if robot is not None else None
         robot_field = rel(robot_file) if robot_file in files else robot
@@ -185,7 +187,7 @@ class ProblemSpec:
     @classmethod
     def from_problem(cls, problem: Problem) -> "ProblemSpec":
         """The spec of a problem loaded from its file (``problem.source``) with its own robot."""
-        return cls.from_file(problem.source, problem=problem)
+        return cls.from_file(problem.source)
 
     @property
     def nbytes(self) -> int:
@@ -208,9 +210,9 @@ class ProblemSpec:
         tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
         try:
             for rel, data in self.files:
-                target = tmp.joinpath(*PurePosixPath(rel).parts)
                 if ".." in PurePosixPath(rel).parts or PurePosixPath(rel).is_absolute():
                     raise ConfigError(rel, "", "a problem spec's file lies outside its folder")
+                target = tmp.joinpath(*PurePosixPath(rel).parts)
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes(data)
             (tmp / ".complete").write_bytes(b"")

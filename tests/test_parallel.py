@@ -60,7 +60,7 @@ def _parallel(path: Path, resolution: int, parallel: Parallel, backend: str | No
     p = load_problem(path)
     return build_map(p.robot, p.scene, method="grid", resolution=resolution,
                      backend=backend or p.backend, progress=False, parallel=parallel,
-                     spec=ProblemSpec.from_file(path, problem=p), **kw)
+                     spec=ProblemSpec.from_file(path), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -228,3 +228,65 @@ def test_bad_worker_count_is_one_error_line(tmp_path, capsys):
                  "--out", str(tmp_path / "m.npz")])
     _, err = capsys.readouterr()
     assert code == 2 and err.count("\n") == 1 and "workers must be at least 1" in err
+
+
+# ------------------------------------------------------------------ benchmark sweeps
+SEED = ROOT / "configs/problems/seed_2r.yaml"
+MBM_DIR = Path("/work/shared/mbm/panda/table_pick_panda")
+
+#: Columns that depend on timing (how long runs took, how far a failing run got).
+_TIMED = {"median_time", "median_time_found", "map_time", "plan_queries_median",
+          "plan_queries_total", "total_queries", "time", "wall_time", "validity_checks",
+          "motion_checks", "distance_queries", "verify_queries", "length", "waypoints",
+          "verify_reason"}
+
+
+def _untimed(rows):
+    return [{k: v for k, v in r.items() if k not in _TIMED} for r in rows]
+
+
+def test_completeness_sweep_on_workers_writes_what_serial_writes(local_cluster, tmp_path,
+                                                                 capsys):
+    from cspace_ompl import bench
+
+    outs = {}
+    for name, extra in (("serial", []), ("dask", ["--scheduler", local_cluster])):
+        csv, log = tmp_path / f"{name}.csv", tmp_path / f"{name}.log"
+        code = main(["bench", "completeness", str(SEED), "--resolutions", "8,16",
+                     "--approx", "inner,outer,exact", "--trials", "2", "--time", "0.2",
+                     "--out", str(csv), "--ompl-log", str(log), *extra])
+        assert code == 0
+        outs[name] = (bench.read_results_csv(csv), log.read_text(), capsys.readouterr().out)
+    (meta_s, rows_s), log_s, out_s = outs["serial"]
+    (meta_d, rows_d), log_d, out_d = outs["dask"]
+    assert _untimed(rows_s) == _untimed(rows_d)
+    assert meta_s["parallel"] == "serial" and meta_d["parallel"].startswith("Dask scheduler")
+    assert "shared" in meta_d["timing"]
+    # The same progress lines in the same order, and the OMPL log's planners and run counts.
+    lines = [[ln.split(" found")[0] for ln in o.splitlines() if ln.startswith("  RRTConnect")]
+             for o in (out_s, out_d)]
+    assert lines[0] == lines[1] and len(lines[0]) == len(rows_s)
+    count = [[ln for ln in t.splitlines() if ln.endswith(" runs")] for t in (log_s, log_d)]
+    assert count[0] == count[1] and count[0]
+
+
+@pytest.mark.skipif(not MBM_DIR.is_dir(), reason="MotionBenchMaker problems not available")
+def test_mbm_sweep_on_workers_returns_the_serial_rows_in_order(local_cluster, tmp_path):
+    import shutil
+
+    from cspace_ompl import bench
+
+    for k in ("0006", "0002"):  # 0006: goal in self-collision (skipped); 0002 planned
+        for kind in ("request", "scene"):
+            shutil.copy(MBM_DIR / f"{kind}{k}.yaml", tmp_path / f"{kind}{k}.yaml")
+    runs_s, runs_d = [], []
+    serial = bench.mbm_sweep(tmp_path, approxes=("inner",), time=1.0, runs=runs_s)
+    dask = bench.mbm_sweep(tmp_path, approxes=("inner",), time=1.0, runs=runs_d,
+                           parallel=Parallel(scheduler=local_cluster))
+    assert [(r["request"], r["mode"]) for r in dask] == [
+        (f"request{k}.yaml", m) for k in ("0002", "0006") for m in ("inner", "baseline")]
+    keep = ("request", "mode", "skipped", "start_valid", "goal_valid", "note", "found")
+    assert [{k: r.get(k) for k in keep} for r in serial] == \
+        [{k: r.get(k) for k in keep} for r in dask]
+    assert [(r.key, r.problem, r.status) for r in runs_s] == \
+        [(r.key, r.problem, r.status) for r in runs_d]

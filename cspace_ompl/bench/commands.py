@@ -23,8 +23,10 @@ import numpy as np
 
 from ..bounds import BOUND_KINDS
 from ..errors import ConfigError
+from ..parallel import SERIAL, Parallel
 from ..planning import PLANNERS
 from ..problem import Problem
+from ..problem_spec import ProblemSpec
 from .columns import COMPLETENESS_COLUMNS, MBM_COLUMNS
 from .completeness import (COMPLETENESS_TABLE_HEADER, completeness_log_planners,
                            completeness_sweep, completeness_table_rows)
@@ -156,10 +158,20 @@ def _write_completeness_log(path: str | os.PathLike, problem: Problem,
                    start=start, properties={"problem": problem.name, "trials": options.trials})
 
 
+def _timing_meta(parallel: Parallel | None) -> dict[str, str]:
+    """CSV header entries saying where the runs ran and what that means for their times."""
+    parallel = parallel or SERIAL
+    if parallel.serial:
+        return {"parallel": "serial", "timing": "one run at a time on this machine"}
+    return {"parallel": parallel.describe(),
+            "timing": "runs ran concurrently and shared their machines' cores: times include "
+                      "that contention (compare times within one file, not across files)"}
+
+
 def run_completeness(problem: Problem | str | os.PathLike, outputs: Outputs,
                      options: CompletenessOptions = CompletenessOptions(), *,
-                     robot: str | None = None,
-                     stream: TextIO | None = None) -> list[dict[str, Any]]:
+                     robot: str | None = None, stream: TextIO | None = None,
+                     parallel: Parallel | None = None) -> list[dict[str, Any]]:
     """``cspace-ompl bench completeness``: sweep, print the table, write CSV / plot / OMPL log.
 
     Args:
@@ -168,6 +180,7 @@ def run_completeness(problem: Problem | str | os.PathLike, outputs: Outputs,
         options: The sweep's parameters.
         robot: Robot for a MotionBenchMaker request file (None: the default).
         stream: Where the progress and the table are printed (default stdout).
+        parallel: Where the runs go (:class:`cspace_ompl.parallel.Parallel`; None: serially).
 
     Returns:
         The rows of :func:`cspace_ompl.bench.completeness_sweep`.
@@ -179,15 +192,19 @@ def run_completeness(problem: Problem | str | os.PathLike, outputs: Outputs,
     print(_completeness_announce(problem, options, pred), file=stream)
     runs: list[Run] = []
     t0, start = _time.perf_counter(), _dt.datetime.now()
+    spec = None
+    if parallel is not None and not parallel.serial:
+        spec = ProblemSpec.from_file(source, robot=robot)
     rows = completeness_sweep(problem, options.resolutions, options.bounds, options.approxes,
                               options.planners, options.trials, options.time, options.seed,
-                              backend=options.backend, runs=runs, stream=stream)
+                              backend=options.backend, runs=runs, stream=stream,
+                              parallel=parallel, spec=spec)
     total = _time.perf_counter() - t0
     meta = provenance(completeness_command(source, options, outputs, robot),
                       problem=problem.source, problem_hash=problem.content_hash(),
                       clearance="" if pred is None else f"{pred.clearance:g} rad ({pred.norm})",
                       predicted_resolution="" if pred is None else f"{pred.resolution:.6g}",
-                      seed0=options.seed, wall_time=f"{total:.1f} s")
+                      seed0=options.seed, wall_time=f"{total:.1f} s", **_timing_meta(parallel))
     _write_results(outputs, rows, COMPLETENESS_COLUMNS, meta,
                    text_table(COMPLETENESS_TABLE_HEADER, completeness_table_rows(rows)), total,
                    stream)
@@ -282,7 +299,8 @@ def _write_mbm_log(path: str | os.PathLike, dir: str | os.PathLike, options: Mbm
 
 
 def run_mbm(dir: str | os.PathLike, outputs: Outputs, options: MbmOptions = MbmOptions(), *,
-            stream: TextIO | None = None) -> list[dict[str, Any]]:
+            stream: TextIO | None = None,
+            parallel: Parallel | None = None) -> list[dict[str, Any]]:
     """``cspace-ompl bench mbm``: sweep a folder, print the summary, write CSV / plot / OMPL log.
 
     Args:
@@ -290,6 +308,7 @@ def run_mbm(dir: str | os.PathLike, outputs: Outputs, options: MbmOptions = MbmO
         outputs: The CSV to write, and optionally a plot and an OMPL benchmark log.
         options: The sweep's parameters.
         stream: Where the progress and the table are printed (default stdout).
+        parallel: Where the runs go (:class:`cspace_ompl.parallel.Parallel`; None: serially).
 
     Returns:
         The rows of :func:`cspace_ompl.bench.mbm_sweep`.
@@ -302,14 +321,14 @@ def run_mbm(dir: str | os.PathLike, outputs: Outputs, options: MbmOptions = MbmO
     t0, start = _time.perf_counter(), _dt.datetime.now()
     rows = mbm_sweep(dir, options.robot, options.approxes, options.limit, options.time,
                      options.seed, planner=options.planner, baseline=options.baseline,
-                     backend=options.backend, runs=runs, stream=stream)
+                     backend=options.backend, runs=runs, stream=stream, parallel=parallel)
     total = _time.perf_counter() - t0
     meta = provenance(mbm_command(dir, options, outputs), dir=str(dir), robot=options.robot,
                       planner=options.planner,
                       baseline_motion=("OMPL default: 1% of the space's maximum extent"
                                        if options.baseline == "discrete"
                                        else f"every {options.baseline} rad"),
-                      wall_time=f"{total:.1f} s")
+                      wall_time=f"{total:.1f} s", **_timing_meta(parallel))
     _write_results(outputs, rows, MBM_COLUMNS, meta,
                    text_table(MBM_TABLE_HEADER, mbm_summary(rows)), total, stream)
     if outputs.plot:

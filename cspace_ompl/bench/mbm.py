@@ -19,7 +19,10 @@ from typing import Any, TextIO
 
 from ..distance import ExactDistance
 from ..errors import ConfigError, ConfigurationError, CSpaceError
+from ..parallel import Parallel, dask_client, run_tasks
 from ..problem import Problem, load_mbm_problem
+from ..problem_spec import ProblemSpec
+from ..robot import Robot, load_robot
 from .ompl_log import STATUS_INVALID_GOAL, STATUS_INVALID_START, LogPlanner
 from .runs import RUN_PROPERTIES, Run, check_approxes, empty_run, plan_run, quiet_ompl, run_values
 from .tables import cell, finite_median, seconds, to_float, truthy
@@ -128,7 +131,7 @@ def _modes(approxes: Sequence[str], baseline: str | float | None) -> list[_Mode]
     return modes
 
 
-def _read_request(path: Path, robot: str, backend: str | None) -> Problem | _Skip:
+def _read_request(path: Path, robot: str | Robot, backend: str | None) -> Problem | _Skip:
     """The request's problem, or why it is not planned: it cannot be read for this robot, or its
     start or goal is invalid (:func:`validate_endpoints`)."""
     try:
@@ -193,7 +196,8 @@ def mbm_sweep(dir: str | os.PathLike, robot: str = "panda_collision",
               approxes: Sequence[str] = ("inner", "exact"), limit: int | None = None,
               time: float = 5.0, seed: int = 0, *, planner: str = "RRTConnect",
               baseline: str | float | None = BASELINE_MOTION, backend: str | None = None,
-              runs: list[Run] | None = None, stream: TextIO | None = None) -> list[dict[str, Any]]:
+              runs: list[Run] | None = None, stream: TextIO | None = None,
+              parallel: Parallel | None = None) -> list[dict[str, Any]]:
     """Plan every MotionBenchMaker request of a folder in each mode, verify every returned path.
 
     Every ``requestNNNN.yaml`` (sorted, the first ``limit``) is read with
@@ -207,9 +211,13 @@ def mbm_sweep(dir: str | os.PathLike, robot: str = "panda_collision",
     (``plan(approx="exact", motion=baseline)``). Every returned path is verified by the certified
     check (``plan`` always does it).
 
+    With ``parallel`` (:class:`cspace_ompl.parallel.Parallel`, not serial) every (problem, mode)
+    is one Dask task (:func:`_mode_task`): the rows, runs and progress lines come back in the
+    serial order; their times were measured while other runs shared the workers' machines.
+
     Args:
         dir: Folder of ``requestNNNN.yaml`` / ``sceneNNNN.yaml`` pairs.
-        robot: Robot name or file for the requests.
+        robot: Robot name or file for the requests (loaded once).
         approxes: Modes besides the baseline.
         limit: Only the first ``limit`` requests.
         time: Planning time limit per run [s].
@@ -220,6 +228,7 @@ def mbm_sweep(dir: str | os.PathLike, robot: str = "panda_collision",
         backend: Distance backend (default: the robot's).
         runs: When given, every :class:`Run` is appended to it (for the OMPL log).
         stream: When given, one progress line per problem is written to it.
+        parallel: Where the runs go (None: here, one after the other).
 
     Returns:
         One dict per (problem, mode) with the keys of :data:`cspace_ompl.bench.MBM_COLUMNS`.
@@ -228,20 +237,93 @@ def mbm_sweep(dir: str | os.PathLike, robot: str = "panda_collision",
     quiet_ompl()
     files = _request_files(dir, limit)
     modes = _modes(approxes, baseline)
+    requests = [_Request(path, Path(dir).name, planner, seed, time) for path in files]
+    if parallel is not None and not parallel.serial:
+        outcomes = _parallel_outcomes(requests, modes, robot, backend, parallel, stream)
+    else:
+        outcomes = _serial_outcomes(requests, modes, load_robot(robot), backend, stream)
     rows: list[dict[str, Any]] = []
-    for path in files:
-        request = _Request(path, Path(dir).name, planner, seed, time)
-        read = _read_request(path, robot, backend)
-        if isinstance(read, _Skip):
-            new_rows, new_runs, line = _skipped(request, modes, read)
-        else:
-            new_rows, new_runs, line = _plan_modes(read, request, modes, backend)
+    for new_rows, new_runs, _line in outcomes:
         rows.extend(new_rows)
         if runs is not None:
             runs.extend(new_runs)
-        if stream is not None:
-            print(f"  {path.name}: {line}", file=stream, flush=True)
     return rows
+
+
+def _print_line(stream: TextIO | None, request: _Request, line: str) -> None:
+    if stream is not None:
+        print(f"  {request.path.name}: {line}", file=stream, flush=True)
+
+
+def _serial_outcomes(requests: Sequence[_Request], modes: Sequence[_Mode], robot: Robot,
+                     backend: str | None, stream: TextIO | None) -> list[_Outcome]:
+    out = []
+    for request in requests:
+        read = _read_request(request.path, robot, backend)
+        if isinstance(read, _Skip):
+            outcome = _skipped(request, modes, read)
+        else:
+            outcome = _plan_modes(read, request, modes, backend)
+        _print_line(stream, request, outcome[2])
+        out.append(outcome)
+    return out
+
+
+#: A worker's robots by name, and its read requests by (spec digest, robot, backend).
+_ROBOTS: dict[str, Robot] = {}
+_READ: dict[tuple[str, str, str | None], Problem | _Skip] = {}
+
+
+def _mode_task(spec: ProblemSpec, request: _Request, mode: _Mode, robot: str,
+               backend: str | None) -> _Outcome:
+    """A worker's task: one request in one mode (the request read once per worker)."""
+    quiet_ompl()
+    key = (spec.digest, robot, backend)
+    if key not in _READ:
+        if robot not in _ROBOTS:
+            _ROBOTS[robot] = load_robot(robot)
+        path = spec.materialize().joinpath(*Path(spec.entry).parts)
+        _READ[key] = _read_request(path, _ROBOTS[robot], backend)
+    read = _READ[key]
+    if isinstance(read, _Skip):
+        return _skipped(request, [mode], read)
+    return _plan_modes(read, request, [mode], backend)
+
+
+def _parallel_outcomes(requests: Sequence[_Request], modes: Sequence[_Mode], robot: str,
+                       backend: str | None, parallel: Parallel,
+                       stream: TextIO | None) -> list[_Outcome]:
+    """Every (request, mode) as a task; outcomes merged per request in mode order, progress
+    lines printed in request order as soon as a request and those before it are done."""
+    specs = [ProblemSpec.from_file(r.path) for r in requests]
+    calls = [(spec, request, mode, robot, backend)
+             for spec, request in zip(specs, requests) for mode in modes]
+    parts: list[_Outcome | None] = [None] * len(calls)
+    merged: list[_Outcome] = []
+    m = len(modes)
+
+    def collect(i: int, outcome: _Outcome) -> None:
+        parts[i] = outcome
+        while len(merged) < len(requests):
+            k = len(merged)
+            mine = parts[k * m:(k + 1) * m]
+            if any(p is None for p in mine):
+                return
+            merged.append(_merge(mine))
+            _print_line(stream, requests[k], merged[-1][2])
+
+    with dask_client(parallel) as client:
+        run_tasks(client, _mode_task, calls, collect)
+    return merged
+
+
+def _merge(parts: Sequence[_Outcome]) -> _Outcome:
+    """One request's outcome from its modes' outcomes (a skipped request's line once)."""
+    rows = [r for p in parts for r in p[0]]
+    runs = [r for p in parts for r in p[1]]
+    lines = list(dict.fromkeys(p[2] for p in parts))
+    skipped = all(p[2].startswith("skipped") for p in parts)
+    return rows, runs, lines[0] if skipped else ", ".join(p[2] for p in parts)
 
 
 # ---------------------------------------------------------------------------------- summary
