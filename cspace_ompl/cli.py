@@ -11,6 +11,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -135,7 +136,6 @@ def _parallel(args: argparse.Namespace):
 
 def cmd_build(args: argparse.Namespace) -> int:
     from .maps.build import build_map
-    from .maps.io import save_map
     from .problem_spec import ProblemSpec
 
     problem = _load_problem(args)
@@ -143,13 +143,13 @@ def cmd_build(args: argparse.Namespace) -> int:
     backend = _backend(args, problem)
     parallel = _parallel(args)
     spec = None if parallel.serial else ProblemSpec.from_file(args.problem, robot=args.robot)
+    partial = Path(args.out + ".partial")
     m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                   backend=backend, seed=args.seed, progress=not args.quiet,
-                  checkpoint=args.out + ".partial", resume=args.resume, parallel=parallel,
-                  spec=spec, **params)
-    prov = dict(m.provenance or {}, problem=str(problem.source))
-    save_map(m, args.out, prov)
-    Path(args.out + ".partial").unlink(missing_ok=True)  # the build is complete and saved
+                  checkpoint=partial, resume=args.resume, parallel=parallel, spec=spec,
+                  provenance={"problem": str(problem.source)}, **params)
+    # The completed checkpoint is the map file (compressed, complete): move it into place.
+    os.replace(partial, args.out)
     _print_map_summary(m, args.out)
     return EXIT_OK
 

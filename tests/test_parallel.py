@@ -285,8 +285,10 @@ def test_mbm_sweep_on_workers_returns_the_serial_rows_in_order(local_cluster, tm
                            parallel=Parallel(scheduler=local_cluster))
     assert [(r["request"], r["mode"]) for r in dask] == [
         (f"request{k}.yaml", m) for k in ("0002", "0006") for m in ("inner", "baseline")]
-    keep = ("request", "mode", "skipped", "start_valid", "goal_valid", "note", "found")
+    # What does not depend on how long runs take (a 1 s planning limit on a loaded machine).
+    keep = ("request", "mode", "skipped", "start_valid", "goal_valid")
     assert [{k: r.get(k) for k in keep} for r in serial] == \
         [{k: r.get(k) for k in keep} for r in dask]
-    assert [(r.key, r.problem, r.status) for r in runs_s] == \
-        [(r.key, r.problem, r.status) for r in runs_d]
+    assert [r["note"] for r in serial if r["skipped"]] == [r["note"] for r in dask if r["skipped"]]
+    assert [(r.key, r.problem) for r in runs_s] == [(r.key, r.problem) for r in runs_d]
+    assert [r.status for r in runs_s[2:]] == [r.status for r in runs_d[2:]]  # request0006

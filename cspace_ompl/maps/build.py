@@ -32,6 +32,9 @@ logger = logging.getLogger(__name__)
 #: Seconds between two checkpoint writes.
 CHECKPOINT_EVERY = 5.0
 
+#: ... and at least this many times the duration of the last write.
+CHECKPOINT_COST = 20.0
+
 #: Target duration [s] of one build_step call (sets the chunk size adaptively).
 STEP_SECONDS = 0.25
 
@@ -80,12 +83,13 @@ class ProgressBar:
         elapsed = max(now - self.t0, 1e-9)
         rate = (done - self.start_done) / elapsed
         frac = done / total if total else 1.0
+        speed = f"{rate:,.0f}" if rate >= 10 else f"{rate:.2g}"
         eta = (total - done) / rate if rate > 0 and total >= done else math.inf
         width = 24
         fill = int(round(width * min(max(frac, 0.0), 1.0)))
         bar = "#" * fill + "." * (width - fill)
         line = (f"{self.label} [{bar}] {100 * frac:5.1f}% {done}/{total} {self.unit} "
-                f"{rate:,.0f}/s ETA {_fmt_seconds(eta)}")
+                f"{speed}/s ETA {_fmt_seconds(eta)}")
         if self.tty:
             self.stream.write("\r" + line + "\033[K")
         else:
@@ -116,7 +120,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
               backend: str | None = None, seed: int = 0, progress: bool = True,
               checkpoint: str | Path | None = None, resume: bool = False,
               checkpoint_every: float = CHECKPOINT_EVERY, chunk: int | None = None,
-              parallel: Parallel | None = None, spec: ProblemSpec | None = None) -> CertifiedMap:
+              parallel: Parallel | None = None, spec: ProblemSpec | None = None,
+              provenance: dict | None = None) -> CertifiedMap:
     """Build a certified map of a robot's C-space in a scene.
 
     Args:
@@ -135,7 +140,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         checkpoint: File for periodic partial maps (atomic writes).
         resume: Continue from ``checkpoint`` when it exists (it must be for the same robot, scene
             and parameters: otherwise :class:`MapMismatch`).
-        checkpoint_every: Seconds between checkpoint writes.
+        checkpoint_every: Seconds between checkpoint writes, and at least CHECKPOINT_COST times
+            the last write's duration (0: after every step).
         chunk: Distance queries per ``build_step`` call (default: adaptive, ~0.25 s per call).
         parallel: Where a grid's cells are certified (:class:`cspace_ompl.parallel.Parallel`):
             None or ``workers=1``: here, serially; ``workers=N`` or ``scheduler=ADDRESS``: in
@@ -146,6 +152,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         spec: The problem's definition (:class:`cspace_ompl.problem_spec.ProblemSpec`), which
             the workers of a parallel build rebuild the robot and scene from; required when the
             build goes parallel.
+        provenance: More entries for the map's provenance (the CLI records the problem file),
+            written into the checkpoints too (so the completed checkpoint is the map file).
 
     Returns:
         The complete map; ``map.provenance`` is its provenance (``complete`` True).
@@ -160,7 +168,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
     backend = backend or default_backend_name(robot)
     params = cls.build_params(robot, resolution=resolution, r_min=r_min, samples=samples,
                               budget=budget, seed=seed)
-    prov = provenance_for(robot, scene, method, params, bound, backend)
+    prov = dict(provenance_for(robot, scene, method, params, bound, backend), **(provenance or {}))
     saver = _Checkpoints(Path(checkpoint) if checkpoint is not None else None, prov,
                          checkpoint_every)
 
@@ -211,20 +219,26 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
 
 
 class _Checkpoints:
-    """Writes a partial map to ``path`` at most every ``every`` seconds."""
+    """Writes a partial map to ``path`` every ``every`` seconds, or less often for maps whose
+    write takes long: at most a 1 / CHECKPOINT_COST share of the build goes into checkpoints
+    (a 16.7M-cell grid's 150 MB take ~1 s to write)."""
 
     def __init__(self, path: Path | None, prov: dict, every: float) -> None:
         self.path, self.prov, self.every = path, prov, every
         self.last = time.monotonic()
+        self.cost = 0.0
 
     def maybe_save(self, m: CertifiedMap) -> None:
-        if self.path is not None and time.monotonic() - self.last >= self.every:
+        wait = max(self.every, CHECKPOINT_COST * self.cost) if self.every > 0 else 0.0
+        if self.path is not None and time.monotonic() - self.last >= wait:
             self.save(m, complete=False)
 
     def save(self, m: CertifiedMap, complete: bool) -> None:
         if self.path is not None:
+            t = time.monotonic()
             _save_checkpoint(m, self.path, self.prov, complete=complete)
             self.last = time.monotonic()
+            self.cost = self.last - t
 
 
 def _build_serial(m: CertifiedMap, bar: ProgressBar, saver: _Checkpoints, chunk: int | None,
