@@ -11,8 +11,8 @@ caches what it needs.
 
 :func:`dask_client` opens the client (and the local cluster) and closes them in the order that
 keeps Dask's shutdown quiet: the client first, then the cluster, with ``distributed``'s loggers
-held at ERROR in this process (a worker that leaves mid-build is Dask's business: it reruns the
-task elsewhere) and the local workers' logs silenced. :func:`run_tasks` submits tasks and hands
+held at CRITICAL in this process (a worker that leaves mid-build is Dask's business: it reruns
+the task elsewhere) and the local workers' logs silenced likewise. :func:`run_tasks` submits tasks and hands
 their results back as they finish.
 """
 
@@ -34,6 +34,13 @@ __all__ = ["Parallel", "SERIAL", "completed", "dask_client", "machine_cores", "r
 
 #: Seconds to wait for workers to join an existing scheduler that has none.
 WORKER_WAIT = 60.0
+
+#: Dask settings of the local workers. Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_`` for its
+#: workers, which turns off glibc's adaptive mmap threshold: every numpy temporary of a
+#: certification batch (~1 MB) is then mapped and unmapped afresh, and a worker certifies grid
+#: cells ~2x slower than a plain process (measured: 2.0-2.5 vs 4.2-5.1 us a cell, planar arm).
+#: Unset here; for ``dask worker`` see the README (Running on a cluster).
+LOCAL_WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 def machine_cores() -> int:
@@ -98,14 +105,16 @@ SERIAL = Parallel(workers=1)
 
 @contextlib.contextmanager
 def _quiet_distributed() -> Iterator[None]:
-    """``distributed``'s loggers at ERROR in this process while the client lives."""
+    """``distributed``'s loggers at CRITICAL in this process while the client lives (a task's
+    error reaches the caller as an exception; what Dask logs besides, heartbeats failing while
+    a cluster shuts down or a worker dies, is not the user's business)."""
     import distributed  # noqa: F401  (creates its loggers, some with levels of their own)
 
     names = [n for n in list(logging.root.manager.loggerDict)
              if n.split(".")[0] in ("distributed", "tornado")]
     saved = {n: logging.getLogger(n).level for n in names}
     for n in names:
-        logging.getLogger(n).setLevel(logging.ERROR)
+        logging.getLogger(n).setLevel(logging.CRITICAL)
     try:
         yield
     finally:
@@ -185,11 +194,13 @@ def dask_client(parallel: Parallel) -> Iterator[Any]:
             finally:
                 client.close()
             return
+        import dask
         from distributed import Client, LocalCluster
 
-        with LocalCluster(n_workers=parallel.local_workers, threads_per_worker=1,
-                          processes=True, dashboard_address=None,
-                          silence_logs=logging.ERROR) as cluster:
+        with dask.config.set(LOCAL_WORKER_CONFIG), \
+                LocalCluster(n_workers=parallel.local_workers, threads_per_worker=1,
+                             processes=True, dashboard_address=":0",
+                             silence_logs=logging.CRITICAL) as cluster:
             with Client(cluster, set_as_default=False) as client:
                 yield client
 

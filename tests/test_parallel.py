@@ -66,10 +66,14 @@ def _parallel(path: Path, resolution: int, parallel: Parallel, backend: str | No
 @pytest.fixture(scope="module")
 def local_cluster():
     """A 2-worker LocalCluster shared by this module's tests (its address)."""
+    import dask
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=40) as cluster:
+    from cspace_ompl.parallel import LOCAL_WORKER_CONFIG
+
+    with dask.config.set(LOCAL_WORKER_CONFIG), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                         dashboard_address=":0", silence_logs=50) as cluster:
         yield cluster.scheduler_address
 
 
@@ -154,8 +158,12 @@ def dask_processes(tmp_path):
     sched_file = tmp_path / "scheduler.json"
     procs = []
 
+    # The README's worker setting (Running on a cluster): glibc's adaptive allocator kept.
+    env = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    env["DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_"] = "None"
+
     def start(*args: str) -> subprocess.Popen:
-        p = subprocess.Popen([str(DASK), *args], stdout=subprocess.DEVNULL,
+        p = subprocess.Popen([str(DASK), *args], stdout=subprocess.DEVNULL, env=env,
                              stderr=subprocess.DEVNULL, start_new_session=True, cwd=tmp_path)
         procs.append(p)
         return p
@@ -186,6 +194,7 @@ def test_cli_builds_through_a_scheduler_and_survives_a_killed_worker(
     with Client(dask_processes, timeout="30s") as watcher:
         watcher.wait_for_workers(1, timeout=60)
         (pid,) = watcher.run(os.getpid).values()
+        assert list(watcher.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == [None]
         killed = []
         real_apply = UniformGrid.apply_cells
 
