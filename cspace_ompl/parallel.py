@@ -178,6 +178,19 @@ def _worker_version() -> str:
 
 
 @contextlib.contextmanager
+def _environ_kept() -> Iterator[None]:
+    """This process's environment as it was (Dask's in-process nannies set the workers'
+    variables, ``OMP_NUM_THREADS=1`` and the like, in it)."""
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        for k in set(os.environ) - set(saved):
+            del os.environ[k]
+        os.environ.update(saved)
+
+
+@contextlib.contextmanager
 def dask_client(parallel: Parallel) -> Iterator[Any]:
     """A ``distributed.Client`` for ``parallel`` (module docstring), closed on exit.
 
@@ -197,7 +210,7 @@ def dask_client(parallel: Parallel) -> Iterator[Any]:
         import dask
         from distributed import Client, LocalCluster
 
-        with dask.config.set(LOCAL_WORKER_CONFIG), \
+        with _environ_kept(), dask.config.set(LOCAL_WORKER_CONFIG), \
                 LocalCluster(n_workers=parallel.local_workers, threads_per_worker=1,
                              processes=True, dashboard_address=":0",
                              silence_logs=logging.CRITICAL) as cluster:

@@ -45,15 +45,32 @@ def _round_trip(path: Path, copy: Path, robot: str | None = None) -> ProblemSpec
     return spec
 
 
-def test_our_problem_with_a_robot_yaml(tmp_path):
-    cfg = ROOT / "configs"
-    copy = _copy(tmp_path / "c", {"problems/p.yaml": cfg / "problems/three_link.yaml",
-                                  "robots/planar_3r.yaml": cfg / "robots/planar_3r.yaml",
-                                  "scenes/three_link.yaml": cfg / "scenes/three_link.yaml"})
-    spec = _round_trip(copy / "problems/p.yaml", copy)
-    assert spec.entry == "problems/p.yaml"
-    assert [f for f, _ in spec.files] == ["problems/p.yaml", "robots/planar_3r.yaml",
-                                          "scenes/three_link.yaml"]
+CFG, MOVEIT = ROOT / "configs", ROOT / "tests/data/moveit"
+
+#: (files copied: place -> source, the problem file among them): our YAML with a robot YAML, a
+#: MotionBenchMaker request with its scene (its robot, an installed one, travels by name), a
+#: MoveIt scene with a mesh file.
+CASES = {
+    "robot_yaml": ({"problems/p.yaml": CFG / "problems/three_link.yaml",
+                    "robots/planar_3r.yaml": CFG / "robots/planar_3r.yaml",
+                    "scenes/three_link.yaml": CFG / "scenes/three_link.yaml"}, "problems/p.yaml"),
+    "mbm": ({"request0003.yaml": MBM / "request0003.yaml",
+             "scene0003.yaml": MBM / "scene0003.yaml"}, "request0003.yaml"),
+    "moveit_mesh": ({"problem.yaml": MOVEIT / "panda_moveit.yaml",
+                     "panda_scene.yaml": MOVEIT / "panda_scene.yaml",
+                     "box.stl": MOVEIT / "box.stl"}, "problem.yaml"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_problem_files_travel(tmp_path, case):
+    files, entry = CASES[case]
+    if not all(src.is_file() for src in files.values()):
+        pytest.skip("MotionBenchMaker problems not available")
+    copy = _copy(tmp_path / "c", files)
+    spec = _round_trip(copy / entry, copy)
+    assert spec.entry == entry and spec.robot is None
+    assert [f for f, _ in spec.files] == sorted(files)
 
 
 def test_urdf_robot_with_srdf_given_as_the_robot_argument(tmp_path, monkeypatch):
@@ -68,24 +85,6 @@ def test_urdf_robot_with_srdf_given_as_the_robot_argument(tmp_path, monkeypatch)
     assert spec.robot == "robot/arm3.yaml"
     assert {f for f, _ in spec.files} == {"p.yaml", "scene.yaml", "robot/arm3.yaml",
                                           "robot/arm3.urdf", "robot/arm3.srdf"}
-
-
-@pytest.mark.skipif(not MBM.is_dir(), reason="MotionBenchMaker problems not available")
-def test_motionbenchmaker_request_and_its_scene(tmp_path):
-    copy = _copy(tmp_path / "c", {"request0003.yaml": MBM / "request0003.yaml",
-                                  "scene0003.yaml": MBM / "scene0003.yaml"})
-    spec = _round_trip(copy / "request0003.yaml", copy)
-    assert [f for f, _ in spec.files] == ["request0003.yaml", "scene0003.yaml"]
-    assert spec.robot is None  # the request's default robot, an installed one, by name
-
-
-def test_moveit_scene_with_a_mesh_file(tmp_path):
-    data = ROOT / "tests/data/moveit"
-    copy = _copy(tmp_path / "c", {"problem.yaml": data / "panda_moveit.yaml",
-                                  "panda_scene.yaml": data / "panda_scene.yaml",
-                                  "box.stl": data / "box.stl"})
-    spec = _round_trip(copy / "problem.yaml", copy)
-    assert "box.stl" in {f for f, _ in spec.files}
 
 
 def test_a_rebuilt_problem_with_other_hashes_is_refused():
