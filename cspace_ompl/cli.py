@@ -362,8 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="MAP.npz", help="map file to write")
     sp.add_argument("--resume", action="store_true", help="continue from MAP.npz.partial")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    parallel_args(sp, "a grid's blocks (trees and coverings build serially; by default a grid "
-                      "goes parallel when it would take more than a few seconds)")
+    parallel_args(sp, "a grid's blocks or a covering's rounds (trees build serially; by "
+                      "default a build goes parallel when it would take more than a few seconds)")
     sp.add_argument("--block", type=int, metavar="CELLS",
                     help="grid cells per Dask task (default: about 8 blocks per worker)")
     sp.set_defaults(func=cmd_build)

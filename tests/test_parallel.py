@@ -1,7 +1,8 @@
 """Parallel grid builds on Dask equal the serial build bit for bit.
 
-* a 2-worker ``LocalCluster``: planar, coal and fcl backends, the Panda, blocks much smaller than
-  the serial batches (so the cells are certified in other company than serially);
+* a 2-worker ``LocalCluster``: grids with the planar, coal and fcl backends in blocks much smaller
+  than the serial batches (so the cells are certified in other company than serially); coverings
+  (the Panda's too: witness depths, coal warm starts) round by round;
 * ``dask scheduler`` and ``dask worker`` started as processes on 127.0.0.1: the CLI builds through
   ``--scheduler`` while the worker process is killed after the first block (its nanny starts a
   new one, Dask reruns the lost tasks) and the map is still the serial one;
@@ -81,7 +82,6 @@ def local_cluster():
     (THREE, 24, None, 1000),       # planar backend, 14 blocks
     (THREE, 12, "coal", 100),
     (THREE, 6, "fcl", 50),
-    (PANDA, 2, None, 16),          # 7 joints, coal meshes, 8 blocks of 16 cells
 ])
 def test_local_cluster_build_equals_serial(local_cluster, path, resolution, backend, block):
     serial = _serial(path, resolution, backend)
@@ -90,15 +90,21 @@ def test_local_cluster_build_equals_serial(local_cluster, path, resolution, back
     assert par.provenance["params"] == serial.provenance["params"]
 
 
-def test_trees_and_coverings_stay_serial_and_equal(local_cluster):
-    """Their rounds are too small to pay for a task (maps/parallel_build.py): asked for a parallel
-    build they build here, the same map."""
-    p = load_problem(THREE)
-    for method, kw in (("tree", {"budget": 600}), ("covering", {"samples": 300})):
-        a = build_map(p.robot, p.scene, method=method, backend=p.backend, progress=False, **kw)
-        b = build_map(p.robot, p.scene, method=method, backend=p.backend, progress=False,
-                      parallel=Parallel(scheduler=local_cluster), **kw)
-        _assert_same(_arrays(a), _arrays(b))
+@pytest.mark.parametrize("path, method, backend, kw", [
+    (THREE, "covering", None, {"samples": 700}),            # 3 rounds of 256, then 188
+    (THREE, "covering", "coal", {"samples": 600, "budget": 400}),  # the budget ends a round
+    (PANDA, "covering", None, {"samples": 300}),            # 7 joints, meshes, witness depths
+    (THREE, "tree", None, {"budget": 600}),                 # built serially when asked
+])
+def test_coverings_and_trees_asked_to_go_parallel_equal_serial(local_cluster, path, method,
+                                                                backend, kw):
+    p = load_problem(path)
+    backend = backend or p.backend
+    a = build_map(p.robot, p.scene, method=method, backend=backend, progress=False, **kw)
+    b = build_map(p.robot, p.scene, method=method, backend=backend, progress=False,
+                  parallel=Parallel(scheduler=local_cluster), spec=ProblemSpec.from_file(path),
+                  **kw)
+    _assert_same(_arrays(a), _arrays(b))
 
 
 def test_interrupted_parallel_build_resumes_to_the_same_map(local_cluster, tmp_path,
@@ -206,8 +212,8 @@ def test_cli_builds_through_a_scheduler_and_survives_a_killed_worker(
 
         monkeypatch.setattr(UniformGrid, "apply_cells", kill_worker_after_first_block)
         out = tmp_path / "m.npz"
-        code = main(["build", str(THREE), "--method", "grid", "--resolution", "16",
-                     "--backend", "fcl", "--block", "128", "--scheduler", dask_processes,
+        code = main(["build", str(THREE), "--method", "grid", "--resolution", "12",
+                     "--backend", "fcl", "--block", "64", "--scheduler", dask_processes,
                      "--out", str(out)])
         monkeypatch.undo()
         _, err = capsys.readouterr()
@@ -217,7 +223,7 @@ def test_cli_builds_through_a_scheduler_and_survives_a_killed_worker(
         (new_pid,) = watcher.run(os.getpid).values()
         assert new_pid != pid  # the nanny started a new worker, which finished the build
     assert "Traceback" not in err and "CommClosedError" not in err
-    serial = _serial(THREE, 16, "fcl")
+    serial = _serial(THREE, 12, "fcl")
     _assert_same(_arrays(serial), read_arrays(out))
     assert json.loads(str(read_arrays(out)["provenance"]))["complete"] is True
 

@@ -5,7 +5,9 @@ calls ``build_step`` in chunks of a fraction of a second each. With ``checkpoint
 the partial map there every few seconds (atomically, ``provenance["complete"] = False``), on
 Ctrl-C (then re-raises), and once more when the build completes; ``resume=True`` continues from
 that file. Every map kind's build is deterministic in the order of its work, so a resumed build
-equals an uninterrupted one bit for bit.
+equals an uninterrupted one bit for bit. With ``parallel`` a grid's cells and a covering's rounds
+are certified on a Dask cluster instead (:mod:`cspace_ompl.maps.parallel_build`), with the same
+result.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ..parallel import SERIAL, Parallel, dask_client
 from ..problem_spec import ProblemSpec
 from .base import CertifiedMap
 from .cells import make_certifier
+from .covering import SampleCovering
 from .grid import UniformGrid
 from .io import load_map, provenance_for, save_map
 from .registry import map_class
@@ -136,7 +139,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         backend: Distance backend (None: the robot's default).
         seed: Random seed (coverings).
         progress: Show a progress bar on stderr for builds longer than ~2 s (parallel builds:
-            over blocks, from the start).
+            from the start, over a grid's blocks).
         checkpoint: File for periodic partial maps (atomic writes).
         resume: Continue from ``checkpoint`` when it exists (it must be for the same robot, scene
             and parameters: otherwise :class:`MapMismatch`).
@@ -147,8 +150,9 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
             None or ``workers=1``: here, serially; ``workers=N`` or ``scheduler=ADDRESS``: in
             blocks on a Dask cluster (:mod:`cspace_ompl.maps.parallel_build`); ``workers=None``
             (automatic): serially for the first :data:`PROBE_SECONDS`, then on one local worker
-            per core when the rest would take longer than :data:`PARALLEL_AFTER` seconds. Trees
-            and coverings are always built serially. The map is the same bit for bit.
+            per core when the rest would take longer than :data:`PARALLEL_AFTER` seconds.
+            Coverings go parallel round by round (each round's candidates split over the
+            workers); trees are always built serially. The map is the same bit for bit.
         spec: The problem's definition (:class:`cspace_ompl.problem_spec.ProblemSpec`), which
             the workers of a parallel build rebuild the robot and scene from; required when the
             build goes parallel.
@@ -184,7 +188,9 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         m = cls.from_params(make_certifier(robot, scene, bound, backend), params)
 
     parallel = parallel if parallel is not None else SERIAL
-    if not parallel.serial and not isinstance(m, UniformGrid):
+    runner = _build_blocks if isinstance(m, UniformGrid) else (
+        _build_rounds if isinstance(m, SampleCovering) else None)
+    if not parallel.serial and runner is None:
         logger.info("%s maps are built serially (see cspace_ompl.maps.parallel_build)", method)
         parallel = SERIAL
     if not parallel.serial and spec is None:
@@ -200,9 +206,8 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
             if until is not None:
                 _build_serial(m, ProgressBar(label, enabled=progress), saver, chunk, until)
             if not m.complete and (until is None or _pays(m, before, PROBE_SECONDS)):
-                _build_blocks(m, parallel, spec, ProgressBar(
-                    f"{label} ({parallel.describe()})", unit="blocks", after=0.0,
-                    enabled=progress), saver)
+                runner(m, parallel, spec, f"{label} ({parallel.describe()})",
+                       progress, saver)
             elif not m.complete:
                 _build_serial(m, ProgressBar(label, enabled=progress), saver, chunk)
     except KeyboardInterrupt:
@@ -272,12 +277,13 @@ def _pays(m: CertifiedMap, before: int, spent: float) -> bool:
     return rate <= 0 or (total - done) / rate > PARALLEL_AFTER
 
 
-def _build_blocks(m: UniformGrid, parallel: Parallel, spec: ProblemSpec, bar: ProgressBar,
-                  saver: _Checkpoints) -> None:
+def _build_blocks(m: UniformGrid, parallel: Parallel, spec: ProblemSpec, label: str,
+                  progress: bool, saver: _Checkpoints) -> None:
     """Certify the grid's pending cells in blocks on a Dask cluster; checkpoint every few
     seconds (a checkpoint holds every finished block)."""
     from .parallel_build import build_grid_blocks, default_block
 
+    bar = ProgressBar(label, unit="blocks", after=0.0, enabled=progress)
     pending = m.build_progress()[1] - m.build_progress()[0]
     with dask_client(parallel) as client:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
@@ -294,6 +300,26 @@ def _build_blocks(m: UniformGrid, parallel: Parallel, spec: ProblemSpec, bar: Pr
             build_grid_blocks(m, client, spec, block, on_block)
         finally:
             bar.close(*progress)
+
+
+def _build_rounds(m: SampleCovering, parallel: Parallel, spec: ProblemSpec, label: str,
+                  progress: bool, saver: _Checkpoints) -> None:
+    """Evaluate the covering's rounds on a Dask cluster, each split over the workers;
+    checkpoint every few seconds between rounds."""
+    from .parallel_build import build_covering_rounds
+
+    bar = ProgressBar(label, unit="candidates", after=0.0, enabled=progress)
+
+    def on_round() -> None:
+        bar.update(*m.build_progress())
+        saver.maybe_save(m)
+
+    with dask_client(parallel) as client:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        try:
+            build_covering_rounds(m, client, spec, workers, on_round)
+        finally:
+            bar.close(*m.build_progress())
 
 
 def _save_checkpoint(m: CertifiedMap, path: Path, prov: dict, complete: bool) -> None:

@@ -496,7 +496,11 @@ class SampleCovering(CertifiedMap):
 
     def _add(self, X: np.ndarray, D: np.ndarray, witnesses: bool = True) -> np.ndarray:
         """Append samples X (m, n) with pair distances D; returns their ids."""
-        r, lab, margin = self._balls(X, D, witnesses)
+        return self._append(X, *self._balls(X, D, witnesses))
+
+    def _append(self, X: np.ndarray, r: np.ndarray, lab: np.ndarray,
+                margin: np.ndarray) -> np.ndarray:
+        """Append the balls (radius, label, margin) certified at samples X; returns their ids."""
         k = X.shape[0]
         self._grow(k)
         s = self._N
@@ -526,30 +530,61 @@ class SampleCovering(CertifiedMap):
         if max_queries < 1:
             raise ConfigError("<argument>", "max_queries", "must be at least 1")
         left = int(max_queries)
-        if self.budget is not None:
-            left = min(left, self.budget - self._N)
-        total = self._samples.shape[0]
         while left > 0:
-            if self._round_todo.size == 0:
-                if self._next_sample >= total:
-                    break
-                a = self._next_sample
-                b = min(total, a + self.round_size)
-                ids = np.arange(a, b)
-                if self.skip_covered and self._N:
-                    X = self._samples[a:b]
-                    ids = ids[self._find_batch(X) < 0]
-                self._round_todo = ids
-                self._next_sample = b
-                continue
-            k = min(left, self._round_todo.size)
-            batch, self._round_todo = self._round_todo[:k], self._round_todo[k:]
-            X = self._samples[batch]
-            self._add(X, self.certifier.distance.pair_distances_batch(X))
-            left -= k
+            todo = self.round_candidates()
+            if todo.size == 0:
+                break
+            batch = todo[:left]
+            self.add_candidates(batch, *self.evaluate(self.candidate_points(batch)))
+            left -= batch.size
         if self.budget is not None and self._N >= self.budget:
             return True
-        return self._next_sample >= total and self._round_todo.size == 0
+        return self._next_sample >= self._samples.shape[0] and self._round_todo.size == 0
+
+    def round_candidates(self) -> np.ndarray:
+        """Ids of the candidates the current round still has to evaluate, as many as the budget
+        pays for, in order. When the round is done the next one starts: its ``round_size``
+        candidates less those inside a ball certified before it (``skip_covered``). Empty when
+        the build is complete."""
+        if self.budget is not None and self._N >= self.budget:
+            return np.zeros(0, dtype=np.int64)
+        total = self._samples.shape[0]
+        while self._round_todo.size == 0 and self._next_sample < total:
+            a = self._next_sample
+            b = min(total, a + self.round_size)
+            ids = np.arange(a, b)
+            if self.skip_covered and self._N:
+                ids = ids[self._find_batch(self._samples[a:b]) < 0]
+            self._round_todo = ids
+            self._next_sample = b
+        if self.budget is not None:
+            return self._round_todo[:self.budget - self._N].copy()
+        return self._round_todo.copy()
+
+    def candidate_points(self, ids: np.ndarray) -> np.ndarray:
+        """The configurations (m, n) of candidates ``ids``."""
+        return self._samples[np.asarray(ids, dtype=np.int64)]
+
+    def last_centre(self) -> np.ndarray | None:
+        """The sample evaluated last (the newest ball's centre), or None before the first."""
+        return self._C[self._N - 1].copy() if self._N else None
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(radius, label, margin) of the balls certified at samples X (m, n): one distance
+        query each, nothing stored (:meth:`add_candidates` stores them; a parallel build's
+        workers evaluate rounds of candidates this way)."""
+        X = np.asarray(X, dtype=np.float64).reshape(-1, self.n)
+        return self._balls(X, self.certifier.distance.pair_distances_batch(X))
+
+    def add_candidates(self, ids: np.ndarray, radius: np.ndarray, label: np.ndarray,
+                       margin: np.ndarray) -> None:
+        """Store the balls :meth:`evaluate` certified at the first ``len(ids)`` candidates of
+        :meth:`round_candidates`."""
+        ids = np.asarray(ids, dtype=np.int64)
+        if not np.array_equal(ids, self._round_todo[:ids.size]):
+            raise ValueError("candidates must be added in the order of round_candidates()")
+        self._round_todo = self._round_todo[ids.size:]
+        self._append(self._samples[ids], radius, label, margin)
 
     def build_progress(self) -> tuple[int, int]:
         """(candidates processed, candidates in total), skipped candidates counting as processed;
