@@ -7,14 +7,15 @@ Dask at all):
 * Dask's per-task overhead: trivial tasks through ``client.submit`` + ``as_completed`` (what a
   block must outweigh), and the start of a local cluster (workers importing cspace_ompl);
 * a planar arm's grid (``configs/problems/three_link.yaml``, ``--resolution`` 48: 110,592 cells,
-  and a bigger one, ``--big`` 96): serial, on a running cluster (``warm``) and as the CLI does it
+  and a bigger one, ``--big`` 96) and the Panda's (``panda_table_shelf``, N = 4, and a covering of
+  1024 samples): serial, on a running cluster (``warm``) and, for the first, as the CLI does it
   (``cold``: the cluster started for the build); every parallel map is checked bit-identical;
 * ``bench mbm`` on one MotionBenchMaker Panda set (``--mbm-set``, first ``--mbm-limit`` requests),
   serially and on the running cluster (workers load the Panda once each);
 * on paper, from the measured overhead and per-cell cost: the block size and the speedup of a
   64-worker cluster on a 16.7M-cell grid (``configs/problems/four_link.yaml`` at 64 per joint).
 
-    python scripts/bench_parallel.py [--workers 2] [--resolution 48] [--big 96]
+    python scripts/bench_parallel.py [--workers 2] [--resolution 48] [--big 96] [--no-panda]
                                      [--mbm-set DIR] [--mbm-limit 12] [--json OUT]
 
 The machine is shared: other people's jobs change the absolute times from run to run; the ratios
@@ -35,6 +36,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 THREE = ROOT / "configs" / "problems" / "three_link.yaml"
+PANDA = ROOT / "configs" / "problems" / "panda_table_shelf.yaml"
 MBM = Path("/work/shared/mbm/panda/box_panda")
 
 
@@ -80,24 +82,39 @@ def _ceiling(client, workers: int) -> float:
     return workers * t1 / tn
 
 
-def _grid_rows(problem, spec, address: str, workers: int, resolution: int) -> list[dict]:
+def _build_rows(client, path: Path, method: str, workers: int, cold: bool,
+                **params) -> list[dict]:
+    """One map built serially, on the running cluster (``warm``: its workers have the problem
+    loaded), and (``cold``) as the CLI builds it with ``--workers``: the cluster started for
+    the build."""
+    from cspace_ompl.distance import default_backend_name
     from cspace_ompl.maps.build import build_map
+    from cspace_ompl.maps.parallel_build import worker_certifier
     from cspace_ompl.parallel import Parallel
+    from cspace_ompl.problem import load_problem
+    from cspace_ompl.problem_spec import ProblemSpec
+
+    problem, spec = load_problem(path), ProblemSpec.from_file(path)
+    address = client.scheduler.address
+    client.run(worker_certifier, spec, problem.robot.content_hash(), problem.scene.content_hash(),
+               "link", problem.backend or default_backend_name(problem.robot))
 
     def build(parallel=None):
-        return build_map(problem.robot, problem.scene, method="grid", resolution=resolution,
-                         backend=problem.backend, progress=False, parallel=parallel, spec=spec)
+        return build_map(problem.robot, problem.scene, method=method, backend=problem.backend,
+                         progress=False, parallel=parallel, spec=spec, **params)
 
-    cells = resolution ** problem.robot.n
     t1, serial = _timed(build)
-    tw, warm = _timed(lambda: build(Parallel(scheduler=address)))
-    tc, cold = _timed(lambda: build(Parallel(workers=workers)))
-    same = _same(serial, warm) and _same(serial, cold)
-    return [{"case": f"grid {problem.name} N={resolution} ({cells} cells)", "serial_s": t1,
-             "parallel_s": tw, "speedup": t1 / tw, "how": "warm cluster", "identical": same},
-            {"case": f"grid {problem.name} N={resolution} ({cells} cells)", "serial_s": t1,
-             "parallel_s": tc, "speedup": t1 / tc, "how": "cold (cluster started)",
-             "identical": same}]
+    what = ", ".join(f"{k}={v}" for k, v in params.items())
+    case = f"{method} {problem.name} {what} ({serial.queries} queries)"
+    runs = [("warm cluster", Parallel(scheduler=address))]
+    if cold:
+        runs.append(("cold (cluster started)", Parallel(workers=workers)))
+    rows = []
+    for how, parallel in runs:
+        tw, par = _timed(lambda: build(parallel))
+        rows.append({"case": case, "how": how, "serial_s": t1, "parallel_s": tw,
+                     "speedup": t1 / tw, "identical": _same(serial, par)})
+    return rows
 
 
 def _mbm_rows(address: str, folder: Path, limit: int) -> list[dict]:
@@ -156,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--resolution", type=int, default=48)
     ap.add_argument("--big", type=int, default=96, help="a bigger grid (0: skip)")
+    ap.add_argument("--no-panda", dest="panda", action="store_false",
+                    help="skip the Panda grid (N=4) and covering (1024 samples)")
     ap.add_argument("--mbm-set", type=Path, default=MBM)
     ap.add_argument("--mbm-limit", type=int, default=12)
     ap.add_argument("--json", type=Path, help="write the results as JSON")
@@ -177,9 +196,12 @@ def main(argv: list[str] | None = None) -> int:
         overhead = _overhead(client)
         ceiling = _ceiling(client, args.workers)
         per_cell = _per_cell(client, spec, problem, args.resolution)
-        rows = _grid_rows(problem, spec, address, args.workers, args.resolution)
+        rows = _build_rows(client, THREE, "grid", args.workers, True, resolution=args.resolution)
         if args.big:
-            rows += _grid_rows(problem, spec, address, args.workers, args.big)
+            rows += _build_rows(client, THREE, "grid", args.workers, False, resolution=args.big)
+        if args.panda:
+            rows += _build_rows(client, PANDA, "grid", args.workers, False, resolution=4)
+            rows += _build_rows(client, PANDA, "covering", args.workers, False, samples=1024)
         if args.mbm_set.is_dir() and args.mbm_limit > 0:
             rows += _mbm_rows(address, args.mbm_set, args.mbm_limit)
     proj = _projection(overhead, per_cell)
@@ -190,11 +212,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"cores the {args.workers} workers got (the same CPU-bound task alone, then on every "
           f"worker at once): {ceiling:.2f} of {args.workers}: the ceiling of every speedup "
           "below\n")
-    head = f"{'case':<44} {'how':<24} {'1 worker':>9} {args.workers:>2} workers {'speedup':>8}  same"
+    head = f"{'case':<58} {'how':<24} {'1 worker':>9} {args.workers:>2} workers {'speedup':>8}  same"
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['case']:<44} {r['how']:<24} {r['serial_s']:>8.2f}s {r['parallel_s']:>9.2f}s "
+        print(f"{r['case']:<58} {r['how']:<24} {r['serial_s']:>8.2f}s {r['parallel_s']:>9.2f}s "
               f"{r['speedup']:>7.2f}x  {'yes' if r['identical'] else 'NO'}")
     print(f"\nOn paper, {proj['workers']} workers, {proj['cells']:,} cells at "
           f"{per_cell * 1e6:.2f} us and {overhead * 1e3:.2f} ms per task: blocks of "

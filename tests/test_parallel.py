@@ -25,7 +25,7 @@ import pytest
 
 from cspace_ompl.cli import main
 from cspace_ompl.errors import SchedulerUnreachable
-from cspace_ompl.maps.build import build_map
+from cspace_ompl.maps.build import CELL_PROBE, build_map
 from cspace_ompl.maps.grid import UniformGrid
 from cspace_ompl.maps.io import load_map, read_arrays
 from cspace_ompl.parallel import Parallel, dask_client
@@ -127,8 +127,10 @@ def test_interrupted_parallel_build_resumes_to_the_same_map(local_cluster, tmp_p
     monkeypatch.undo()
     p = load_problem(THREE)
     saved = load_map(partial, robot=p.robot, scene=p.scene)
-    assert saved.build_progress() == (1500, 8000) and not saved.provenance["complete"]
-    assert sum(b - a for a, b in saved.pending_ranges()) == 6500
+    # CELL_PROBE cells certified here (to size the blocks), then 3 blocks of 500.
+    assert saved.build_progress() == (CELL_PROBE + 1500, 8000)
+    assert not saved.provenance["complete"]
+    assert sum(b - a for a, b in saved.pending_ranges()) == 8000 - CELL_PROBE - 1500
     assert sorted(applied) == sorted(set(applied))
     # Resumed in parallel, and (from the same checkpoint) serially: both give the serial map.
     copy = tmp_path / "copy.partial"

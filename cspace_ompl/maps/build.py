@@ -51,6 +51,9 @@ PROBE_SECONDS = 1.0
 #: workers, each importing cspace_ompl and rebuilding the problem, costs ~2 s on 2 cores).
 PARALLEL_AFTER = 5.0
 
+#: Grid cells certified here before a parallel build starts, to size its blocks.
+CELL_PROBE = 256
+
 
 # ============================================================================ progress bar
 class ProgressBar:
@@ -284,11 +287,18 @@ def _build_blocks(m: UniformGrid, parallel: Parallel, spec: ProblemSpec, label: 
     from .parallel_build import build_grid_blocks, default_block
 
     bar = ProgressBar(label, unit="blocks", after=0.0, enabled=progress)
+    t = time.perf_counter()
+    first = m.build_progress()[0]
+    m.build_step(CELL_PROBE)  # the cost of a cell sizes the blocks (these cells are kept)
+    cell_seconds = (time.perf_counter() - t) / max(1, m.build_progress()[0] - first)
     pending = m.build_progress()[1] - m.build_progress()[0]
+    if not pending:
+        return
     with dask_client(parallel) as client:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        block = int(parallel.block or default_block(pending, workers))
-        logger.info("grid: %d cells in blocks of %d on %s", pending, block, parallel.describe())
+        block = int(parallel.block or default_block(pending, workers, cell_seconds))
+        logger.info("grid: %d cells in blocks of %d on %s (%.3g s a cell)", pending, block,
+                    parallel.describe(), cell_seconds)
         progress = [0, 0]
 
         def on_block(done: int, total: int) -> None:

@@ -10,11 +10,12 @@ the spec's digest, the bound and the backend) and checks the robot and scene has
 client's before it certifies anything.
 
 Block size (:func:`default_block`). A task costs a fixed overhead (scheduling and messages:
-measured ~2 ms on one machine, ``scripts/bench_parallel.py``) plus its cells. Blocks of at least
-:data:`MIN_BLOCK` cells keep that overhead below a few percent for the cheapest problems (planar
-arms: ~3 us per cell), and about :data:`BLOCKS_PER_WORKER` blocks per worker balance the load
+2-30 ms on a busy 2-core machine, ``scripts/bench_parallel.py``) plus its cells, whose cost
+ranges from ~3 us (planar arms) to ~150 us (the Panda). Blocks are sized by time, from the cost
+of the build's first cells: about :data:`BLOCKS_PER_WORKER` blocks per worker balance the load
 (the last blocks finish while others still run) and give a checkpoint or a retried task little
-work to redo.
+work to redo, but no block takes less than :data:`MIN_TASK_SECONDS` (the overhead stays a few
+percent) nor more than :data:`MAX_TASK_SECONDS`.
 
 Coverings. A round of candidates (256) depends on the balls of the rounds before it (which
 candidates it skips), so rounds stay in order; a round's candidates are cut into one chunk per
@@ -58,13 +59,16 @@ __all__ = ["BLOCKS_PER_WORKER", "CellTask", "MIN_BLOCK", "block_ranges",
 MIN_CHUNK = 16
 
 #: Smallest grid block [cells] a task gets (the last block of a range may be smaller).
-MIN_BLOCK = 8192
+MIN_BLOCK = 256
 
 #: Largest grid block [cells]: keeps a task's result (9 bytes a cell) to ~10 MB.
 MAX_BLOCK = 1 << 20
 
 #: Blocks per worker a build aims at.
 BLOCKS_PER_WORKER = 8
+
+#: Shortest and longest a block should take [s].
+MIN_TASK_SECONDS, MAX_TASK_SECONDS = 0.1, 2.0
 
 _CERTIFIERS: dict[tuple[str, str, str], Certifier] = {}
 _LOCK = threading.Lock()
@@ -146,9 +150,12 @@ def certify_block(spec: ProblemSpec, task: CellTask, start: int,
     return start, stop, labels, margins
 
 
-def default_block(cells: int, workers: int) -> int:
-    """Cells per block for ``cells`` pending cells on ``workers`` workers (module docstring)."""
+def default_block(cells: int, workers: int, cell_seconds: float) -> int:
+    """Cells per block for ``cells`` pending cells on ``workers`` workers, each cell costing
+    about ``cell_seconds`` (module docstring)."""
     want = math.ceil(cells / max(1, workers * BLOCKS_PER_WORKER))
+    per = max(cell_seconds, 1e-9)
+    want = min(max(want, MIN_TASK_SECONDS / per), MAX_TASK_SECONDS / per)
     return int(min(max(want, MIN_BLOCK), MAX_BLOCK))
 
 
