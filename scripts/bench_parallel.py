@@ -73,13 +73,21 @@ def _burn(seconds: float) -> float:
     return time.perf_counter() - t
 
 
-def _ceiling(client, workers: int) -> float:
-    """How many cores the workers get right now: the same CPU-bound task run alone, then on
+def _ceiling(client, workers: int, fn, *args) -> float:
+    """How many cores the workers get right now for ``fn(*args)``: the task run alone, then on
     every worker at once (1 task's wall time x workers / the batch's wall time)."""
-    t1, _ = _timed(lambda: client.submit(_burn, 0.3, pure=False).result())
-    tn, _ = _timed(lambda: client.gather([client.submit(_burn, 0.3, pure=False)
+    client.gather([client.submit(fn, *args, pure=False) for _ in range(workers)])  # warm up
+    t1, _ = _timed(lambda: client.submit(fn, *args, pure=False).result())
+    tn, _ = _timed(lambda: client.gather([client.submit(fn, *args, pure=False)
                                           for _ in range(workers)]))
     return workers * t1 / tn
+
+
+def _preload(spec, robot_hash: str, scene_hash: str, backend: str) -> None:
+    """On a worker: the problem and its certifier loaded (and cached) before timing."""
+    from cspace_ompl.maps.parallel_build import worker_certifier
+
+    worker_certifier(spec, robot_hash, scene_hash, "link", backend)
 
 
 def _build_rows(client, path: Path, method: str, workers: int, cold: bool,
@@ -89,15 +97,14 @@ def _build_rows(client, path: Path, method: str, workers: int, cold: bool,
     the build."""
     from cspace_ompl.distance import default_backend_name
     from cspace_ompl.maps.build import build_map
-    from cspace_ompl.maps.parallel_build import worker_certifier
     from cspace_ompl.parallel import Parallel
     from cspace_ompl.problem import load_problem
     from cspace_ompl.problem_spec import ProblemSpec
 
     problem, spec = load_problem(path), ProblemSpec.from_file(path)
     address = client.scheduler.address
-    client.run(worker_certifier, spec, problem.robot.content_hash(), problem.scene.content_hash(),
-               "link", problem.backend or default_backend_name(problem.robot))
+    client.run(_preload, spec, problem.robot.content_hash(), problem.scene.content_hash(),
+               problem.backend or default_backend_name(problem.robot))
 
     def build(parallel=None):
         return build_map(problem.robot, problem.scene, method=method, backend=problem.backend,
@@ -131,8 +138,15 @@ def _mbm_rows(address: str, folder: Path, limit: int) -> list[dict]:
              "identical": order}]
 
 
-def _per_cell(client, spec, problem, resolution: int) -> float:
-    """Seconds per grid cell on a worker (one block of 32768 cells)."""
+def _planar_block(spec, task) -> None:
+    from cspace_ompl.maps.parallel_build import certify_block
+
+    certify_block(spec, task, 1000, 1000 + 65536)
+
+
+def _per_cell(client, spec, problem, resolution: int) -> tuple[float, float]:
+    """Seconds per grid cell on a worker (one block of 32768 cells), and the cores the workers
+    get for such blocks (:func:`_ceiling`)."""
     from cspace_ompl.maps.cells import make_certifier
     from cspace_ompl.maps.grid import UniformGrid
     from cspace_ompl.maps.parallel_build import CellTask, certify_block
@@ -147,7 +161,9 @@ def _per_cell(client, spec, problem, resolution: int) -> float:
         return time.perf_counter() - t
 
     client.submit(run, pure=False).result()  # the worker loads the problem first
-    return min(client.submit(run, pure=False).result() for _ in range(3)) / 32768
+    cost = min(client.submit(run, pure=False).result() for _ in range(3)) / 32768
+    return cost, _ceiling(client, len(client.scheduler_info()["workers"]), _planar_block, spec,
+                          task)
 
 
 def _projection(overhead: float, per_cell: float, workers: int = 64,
@@ -194,8 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter() - t
         address = client.scheduler.address
         overhead = _overhead(client)
-        ceiling = _ceiling(client, args.workers)
-        per_cell = _per_cell(client, spec, problem, args.resolution)
+        ceiling = _ceiling(client, args.workers, _burn, 0.3)
+        per_cell, grid_ceiling = _per_cell(client, spec, problem, args.resolution)
         rows = _build_rows(client, THREE, "grid", args.workers, True, resolution=args.resolution)
         if args.big:
             rows += _build_rows(client, THREE, "grid", args.workers, False, resolution=args.big)
@@ -209,9 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.workers} local workers; cluster start (workers importing cspace_ompl): "
           f"{start:.2f} s; Dask overhead per task: {overhead * 1e3:.2f} ms; grid cell on a "
           f"worker ({problem.name}): {per_cell * 1e6:.2f} us")
-    print(f"cores the {args.workers} workers got (the same CPU-bound task alone, then on every "
-          f"worker at once): {ceiling:.2f} of {args.workers}: the ceiling of every speedup "
-          "below\n")
+    print(f"cores the {args.workers} workers got (the same task alone, then on every worker at "
+          f"once): {ceiling:.2f} of {args.workers} for pure Python, {grid_ceiling:.2f} for blocks "
+          f"of {problem.name} cells (numpy): the ceilings of the speedups below\n")
     head = f"{'case':<58} {'how':<24} {'1 worker':>9} {args.workers:>2} workers {'speedup':>8}  same"
     print(head)
     print("-" * len(head))
@@ -225,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{proj['speedup']:.0f}x.")
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "start_s": start, "ceiling": ceiling,
+                                         "grid_ceiling": grid_ceiling,
                                          "overhead_s": overhead, "per_cell_s": per_cell,
                                          "projection": proj, "versions": library_versions()},
                                         indent=2) + "\n")

@@ -309,3 +309,23 @@ def test_mbm_sweep_on_workers_returns_the_serial_rows_in_order(local_cluster, tm
     assert [r["note"] for r in serial if r["skipped"]] == [r["note"] for r in dask if r["skipped"]]
     assert [(r.key, r.problem) for r in runs_s] == [(r.key, r.problem) for r in runs_d]
     assert [r.status for r in runs_s[2:]] == [r.status for r in runs_d[2:]]  # request0006
+
+
+def test_automatic_mode_keeps_a_short_build_serial(monkeypatch):
+    """``Parallel()`` (the CLI's default) starts no cluster for a build that the serial probe
+    finishes, and needs no spec to stay serial; named workers without a spec are refused."""
+    from cspace_ompl.errors import ConfigError
+    from cspace_ompl.maps import build as build_mod
+
+    def no_cluster(parallel):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(build_mod, "dask_client", no_cluster)
+    p = load_problem(THREE)
+    kw = dict(method="grid", resolution=10, backend=p.backend, progress=False)
+    serial = build_map(p.robot, p.scene, **kw)
+    for spec in (ProblemSpec.from_file(THREE), None):
+        _assert_same(_arrays(serial), _arrays(build_map(p.robot, p.scene, parallel=Parallel(),
+                                                        spec=spec, **kw)))
+    with pytest.raises(ConfigError, match="spec"):
+        build_map(p.robot, p.scene, parallel=Parallel(workers=2), **kw)

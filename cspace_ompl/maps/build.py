@@ -166,7 +166,7 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         The complete map; ``map.provenance`` is its provenance (``complete`` True).
 
     Raises:
-        ConfigError: A parallel build without ``spec``.
+        ConfigError: A parallel build (``workers`` or ``scheduler`` given) without ``spec``.
         SchedulerUnreachable: No Dask scheduler at ``parallel.scheduler``.
     """
     from ..distance import default_backend_name
@@ -197,8 +197,10 @@ def build_map(robot, scene, *, method: str = "grid", resolution=None, r_min: flo
         logger.info("%s maps are built serially (see cspace_ompl.maps.parallel_build)", method)
         parallel = SERIAL
     if not parallel.serial and spec is None:
-        raise ConfigError("<argument>", "spec", "a parallel build needs the problem's definition "
-                          "for its workers: spec=ProblemSpec.from_file(problem_file)")
+        if not parallel.automatic:
+            raise ConfigError("<argument>", "spec", "a parallel build needs the problem's "
+                              "definition for its workers: spec=ProblemSpec.from_file(file)")
+        parallel = SERIAL  # automatic without a spec: the workers could not rebuild the problem
     label = f"{method} {robot.name}"
     try:
         if parallel.serial:
