@@ -125,6 +125,22 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: none)")
     sp.set_defaults(func=cmd_check)
 
+    def parallel_args(sp, what):
+        sp.add_argument("--workers", type=Number(int, 1), metavar="N",
+                        help=f"local Dask worker processes for {what} (default: one per core; "
+                             "1: serial, no Dask)")
+        sp.add_argument("--scheduler", metavar="ADDRESS",
+                        help="an existing Dask scheduler (tcp://host:8786) to run on instead of "
+                             "local workers (README: Running on a cluster; default: none)")
+
+    def sweep_parallel_args(sp, task):
+        sp.add_argument("--workers", type=Number(int, 1), metavar="N",
+                        help=f"run each {task} as a task on N local Dask worker processes "
+                             "(default 1: one run at a time, no Dask)")
+        sp.add_argument("--scheduler", metavar="ADDRESS",
+                        help="an existing Dask scheduler (tcp://host:8786) to run the tasks on "
+                             "(default: none)")
+
     def map_params(sp, default_method):
         from .maps.registry import map_kinds
 
@@ -160,6 +176,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true",
                     help="build even when predicted to be too costly")
     json_arg(sp)
+    parallel_args(sp, "a grid's blocks or a covering's rounds (trees build serially; by "
+                      "default a build goes parallel when it would take more than a few seconds)")
+    sp.add_argument("--block", type=Number(int, 1), metavar="CELLS",
+                    help="grid cells per Dask task (default: sized from the first cells' cost)")
     sp.set_defaults(func=cmd_build)
 
     sp = add("cells", help="export a map's cells in the published cell format",
@@ -264,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--ompl-log", metavar="RESULTS.log",
                     help="also write an OMPL benchmark log (default: none)")
     json_arg(bp)
+    sweep_parallel_args(bp, "(resolution, bound, approximation, trial)")
     bp.set_defaults(func=cmd_bench_completeness)
     bp = add_bench("mbm", help="run a MotionBenchMaker problem folder")
     bp.add_argument("dir", help="folder of requestNNNN.yaml / sceneNNNN.yaml pairs")
@@ -283,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--ompl-log", metavar="RESULTS.log",
                     help="also write an OMPL benchmark log (default: none)")
     json_arg(bp)
+    sweep_parallel_args(bp, "(problem, mode)")
     bp.set_defaults(func=cmd_bench_mbm)
     return p
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -201,11 +202,27 @@ def _refuse_costly(estimate, force: bool) -> None:
                           f"{estimate.advice}, or add --force to build it anyway")
 
 
+def _parallel(args: argparse.Namespace):
+    """Where a build runs: --workers / --scheduler / --block."""
+    from .parallel import Parallel
+
+    return Parallel(workers=args.workers, scheduler=args.scheduler, block=args.block)
+
+
+def _sweep_parallel(args: argparse.Namespace):
+    """A sweep runs serially unless --workers or --scheduler says otherwise (its times are
+    then measured while runs share the machine)."""
+    from .parallel import Parallel
+
+    return Parallel(workers=args.workers or 1, scheduler=args.scheduler)
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from .maps.build import build_map
     from .maps.estimate import estimate_build
-    from .maps.io import problem_provenance, save_map
+    from .maps.io import problem_provenance
     from .maps.registry import map_class
+    from .problem_spec import ProblemSpec
     from .reports import map_summary, problem_summary
 
     out = _out_path(args, "out")
@@ -225,11 +242,14 @@ def cmd_build(args: argparse.Namespace) -> int:
         if estimate.seconds is not None and estimate.seconds > 10:
             _say(args, f"predicted: {estimate.queries} distance queries, about "
                        f"{estimate.seconds:.0f} s")
+    parallel = _parallel(args)
+    spec = None if parallel.serial else ProblemSpec.from_file(problem.source, robot=args.robot)
     t0 = time.perf_counter()
     try:
         m = build_map(problem.robot, problem.scene, method=args.method, bound=args.bound,
                       backend=backend, seed=args.seed, progress=not args.quiet,
-                      checkpoint=partial, resume=args.resume, **params)
+                      checkpoint=partial, resume=args.resume, parallel=parallel, spec=spec,
+                      provenance=problem_provenance(problem, args.robot), **params)
     except MapMismatch as exc:
         raise MapMismatch(exc.what, exc.expected, exc.found,
                           source=str(partial) if exc.source == "map" else exc.source) from exc
@@ -239,8 +259,8 @@ def cmd_build(args: argparse.Namespace) -> int:
               "continue", file=sys.stderr)
         return interrupt_code(exc)
     seconds = time.perf_counter() - t0
-    save_map(m, out, dict(m.provenance or {}, **problem_provenance(problem, args.robot)))
-    partial.unlink(missing_ok=True)  # the build is complete and saved
+    # The completed checkpoint is the map file (compressed, provenance complete): move it.
+    os.replace(partial, out)
     summary = map_summary(m, out)
     _say(args, f"{m.kind} map -> {out}: free {summary['free']:.1%}, occupied "
                f"{summary['occupied']:.1%}, unknown {summary['unknown']:.1%} of the box; "
@@ -449,7 +469,8 @@ def cmd_bench_completeness(args: argparse.Namespace) -> int:
                                   trials=args.trials, time=args.time, seed=args.seed,
                                   backend=args.backend)
     rows = run_completeness(resolve_problem(args.problem), outputs, options, robot=args.robot,
-                            stream=sys.stderr if args.json else None)
+                            stream=sys.stderr if args.json else None,
+                            parallel=_sweep_parallel(args))
     return _bench_report(args, outputs, rows, COMPLETENESS_COLUMNS)
 
 
@@ -462,7 +483,8 @@ def cmd_bench_mbm(args: argparse.Namespace) -> int:
     options = MbmOptions(robot=args.robot, approxes=args.approx, limit=args.limit,
                          time=args.time, seed=args.seed, planner=args.planner,
                          baseline=args.baseline)
-    rows = run_mbm(args.dir, outputs, options, stream=sys.stderr if args.json else None)
+    rows = run_mbm(args.dir, outputs, options, stream=sys.stderr if args.json else None,
+                   parallel=_sweep_parallel(args))
     return _bench_report(args, outputs, rows, MBM_COLUMNS)
 
 
