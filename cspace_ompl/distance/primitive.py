@@ -54,23 +54,25 @@ the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
 from .base import Pair, build_pairs
-from .batch_fk import BatchKinematics
-from .segment_bounds import box_bounds, box_distance, cylinder_bounds, cylinder_distance, dot3, \
-    segment_pair
+from .batch_fk import FK_ULPS, BatchKinematics
+from .segment_bounds import SETTLE_GAP, box_bounds, box_distance, cylinder_bounds, \
+    cylinder_distance, dot3, segment_pair
 from .shapes import obstacle_placement
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict"]
+__all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict", "compiled_kernels"]
 
 _EPS = float(np.finfo(np.float64).eps)
 
@@ -90,6 +92,24 @@ _ORTHONORMAL_TOL = 1e-12
 #: (measured on boxes, where the exact reference is rational; boxes themselves use the exact
 #: :func:`~.segment_bounds.box_search`). 6 steps: within 1e-4 d for the Panda's capsules.
 SEARCH_STEPS = 6
+
+#: The kernel's placeholders for the argument a call does not use (thresholds of verdicts, the
+#: verdicts of bounds); never written.
+_NO_THRESHOLDS = np.zeros((1, 0))
+_NO_VERDICTS = np.zeros(0, dtype=np.int8)
+
+
+@functools.cache
+def compiled_kernels():
+    """The compiled kernels module :mod:`.primitive_kernels`, or None when numba is not
+    importable (the numpy evaluation then serves). Imported on first use: importing numba
+    takes about a second."""
+    try:
+        from . import primitive_kernels
+    except ImportError as exc:
+        logger.info("numba not importable (%s): closed-form bounds evaluate in numpy", exc)
+        return None
+    return primitive_kernels
 
 
 def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -134,14 +154,18 @@ class PrimitiveBounds:
         pairs: The pair list whose columns the answers use (default :func:`build_pairs`; pass a
             backend's ``pairs`` to share its order).
         steps: Cutting-plane steps of the capsule-against-cylinder search (item 2).
+        compiled: Evaluate with the numba kernels of :mod:`.primitive_kernels` (same bounds,
+            microseconds per configuration) rather than in numpy (the reference). None
+            (default): when numba is importable; True without numba raises ConfigError.
 
     Attributes:
         pairs: The pairs.
         supported: (P,) True where both bodies are primitives this module bounds.
+        compiled: Whether the kernels evaluate.
     """
 
     def __init__(self, robot: Robot, scene: Scene, pairs: tuple[Pair, ...] | None = None,
-                 steps: int = SEARCH_STEPS) -> None:
+                 steps: int = SEARCH_STEPS, compiled: bool | None = None) -> None:
         self.robot, self.scene = robot, scene
         self.pairs = tuple(build_pairs(robot, scene) if pairs is None else pairs)
         self.steps = int(steps)
@@ -155,6 +179,16 @@ class PrimitiveBounds:
         for cols in (self._flat_cols, self._seg_cols):
             supported[cols[cols >= 0]] = True
         self.supported = supported
+        kernels = compiled_kernels() if compiled is not False else None
+        if compiled and kernels is None:
+            raise ConfigError("<argument>", "compiled", "numba is not importable "
+                              "(pip install numba), or pass compiled=None / False")
+        self.compiled = kernels is not None
+        self._kernels = kernels
+        self._any_supported = bool(supported.any())
+        if kernels is not None:
+            self._ftab, self._itab = self._pack(kernels)
+            self._scalar_thresholds: dict[float, np.ndarray] = {}
 
     # ---------------------------------------------------------------- set-up
     def _robot_cores(self) -> None:
@@ -172,6 +206,9 @@ class PrimitiveBounds:
             cen.append(M[:, 3])
             hax.append(np.append(M[:3, 2] * h, 0.0))
             rad.append(float(g.geometry.radius))
+        self._slots = np.array(slots, dtype=np.int64)  # anchor frames and points: the kernels'
+        self._cen = np.array(cen, dtype=np.float64).reshape(-1, 4)[:, :3]
+        self._hax = np.array(hax, dtype=np.float64).reshape(-1, 4)[:, :3]
         self._gs = np.array(gs, dtype=np.int64)
         self._local = {g: k for k, g in enumerate(gs)}
         self._r = np.array(rad, dtype=np.float64)
@@ -252,10 +289,29 @@ class PrimitiveBounds:
         self._seg_long = self._seg_hh > 0.0
         self._n_self = S
 
+    def _pack(self, kernels) -> tuple[np.ndarray, np.ndarray]:
+        """The kernels' flat tables (:func:`.primitive_kernels.pack`): the same constants the
+        numpy evaluation uses, laid out per geometry, obstacle and entry."""
+        fk, G, Of = self.fk, len(self._gs), self._n_flat
+        n_seg = self._seg_cols.size
+        return kernels.pack(
+            n=fk.n, G=G, Of=Of, n_box=self._n_box, E=n_seg, S=self._n_self, steps=self.steps,
+            all_supported=bool(self.supported.all()), n_prism=int(fk._prismatic.sum()),
+            reach0=fk.reach + self._point_norm, k_fk=FK_ULPS * (fk.depth + 1) * _EPS,
+            k_eval=EVAL_ULPS * _EPS, mag=self._mag, settle_gap=SETTLE_GAP,
+            fk_cols=fk._cols, fk_anchor=fk._anchors, prism_cols=np.flatnonzero(fk._prismatic),
+            g_slot=self._slots, flat_cols=self._flat_cols, seg_a=self._seg_a, seg_b=self._seg_b,
+            seg_cols=self._seg_cols, fk_blocks=fk._blocks.reshape(fk.n, 4, 4, 4)[:, :, :3],
+            g_cen=self._cen, g_hax=self._hax, g_r=self._r, g_h=self._h,
+            W=self._W.reshape(3, Of, 4).transpose(1, 0, 2), par=self._par.T,
+            obs_c=self._obs_c.T, obs_a=self._obs_a.T, seg_rr=self._seg_rr, seg_hh=self._seg_hh)
+
     # ---------------------------------------------------------------- public
     def lower_bounds(self, Q: np.ndarray, refine_below: float | np.ndarray = np.inf) -> np.ndarray:
         """Certified lower bounds [m] (m, P) on every pair's signed distance (> 0 or -inf);
-        ``refine_below`` as in :meth:`bounds` (the upper bounds are not computed)."""
+        ``refine_below`` as in :meth:`bounds`."""
+        if self.compiled:
+            return self._evaluate_compiled(Q, refine_below).lower
         return self._evaluate(Q, refine_below, want_upper=False).lower
 
     def bounds(self, Q: np.ndarray, refine_below: float | np.ndarray = np.inf) -> PairBounds:
@@ -268,6 +324,8 @@ class PrimitiveBounds:
                 keep their first-stage bound, valid but up to the cores' half-lengths looser.
                 ``np.inf`` (default): refine every pair; 0: just enough for :meth:`verdicts`.
         """
+        if self.compiled:
+            return self._evaluate_compiled(Q, refine_below)
         return self._evaluate(Q, refine_below, want_upper=True)
 
     def verdicts(self, Q: np.ndarray) -> np.ndarray:
@@ -275,6 +333,13 @@ class PrimitiveBounds:
         positive (no pairs: FREE), COLLIDING when some pair's upper bound is negative (item 3),
         else UNKNOWN. Both can never hold at once (each is a proof). The first stage decides most
         configurations; the others get the closed forms for the pairs it left unproven."""
+        if self.compiled and self._any_supported:
+            Q = self._rows(Q)
+            verdict = np.empty(Q.shape[0], dtype=np.int8)
+            if Q.shape[0]:
+                self._kernels.evaluate(Q, _NO_THRESHOLDS, self._ftab, self._itab,
+                                       np.empty((2, 1, len(self.pairs))), verdict)
+            return verdict
         b = self._evaluate(Q, 0.0, want_upper=True, decide=True)
         free = np.all(b.lower > 0.0, axis=1)
         hit = np.any(b.upper < 0.0, axis=1)
@@ -284,6 +349,45 @@ class PrimitiveBounds:
         return out
 
     # ---------------------------------------------------------------- internals
+    def _rows(self, Q: np.ndarray) -> np.ndarray:
+        """Q as the kernel's (m, n) float64 C-ordered writable array (one compiled signature;
+        most callers' arrays already are, and pass through without a copy)."""
+        if (type(Q) is np.ndarray and Q.dtype == np.float64 and Q.ndim == 2
+                and Q.shape[1] == self.robot.n and Q.flags.c_contiguous and Q.flags.writeable):
+            return Q
+        return np.require(np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n),
+                          requirements="CW")
+
+    def _thresholds(self, refine_below, m: int) -> np.ndarray:
+        """refine_below as the kernel's (1, P) table (every configuration alike) or (m, P); the
+        tables of a few scalars are kept (the kernel only reads them)."""
+        P = len(self.pairs)
+        if isinstance(refine_below, (float, int)):
+            table = self._scalar_thresholds.get(refine_below)
+            if table is None:
+                table = np.full((1, P), float(refine_below))
+                if len(self._scalar_thresholds) < 8:
+                    self._scalar_thresholds[refine_below] = table
+            return table
+        rb = np.asarray(refine_below, dtype=np.float64)
+        rows = m if rb.ndim == 2 and rb.shape[0] > 1 else 1  # one row serves every configuration
+        table = np.empty((rows, P))
+        table[...] = rb if rb.ndim < 2 else np.broadcast_to(rb, (m, P))[:rows]
+        return table
+
+    def _evaluate_compiled(self, Q: np.ndarray, refine_below) -> PairBounds:
+        """:meth:`_evaluate` (want_upper, no decide) by the kernel
+        :func:`.primitive_kernels.evaluate`."""
+        Q = self._rows(Q)
+        m, P = Q.shape[0], len(self.pairs)
+        out = np.empty((2, m, P))
+        if m == 0 or not self._any_supported:
+            out[0], out[1] = -np.inf, np.inf
+        else:
+            self._kernels.evaluate(Q, self._thresholds(refine_below, m), self._ftab, self._itab,
+                                   out, _NO_VERDICTS)
+        return PairBounds(out[0], out[1])
+
     def _evaluate(self, Q: np.ndarray, refine_below, want_upper: bool,
                   decide: bool = False) -> PairBounds:
         """Bounds (m, P); ``decide``: refine only the configurations that the first stage leaves

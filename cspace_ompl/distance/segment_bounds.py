@@ -47,9 +47,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["box_bounds", "box_distance", "box_gap", "box_search", "cylinder_bounds",
-           "cylinder_distance", "cylinder_gap", "dot3", "segment_pair", "tangent",
-           "tangent_search", "two_line_min"]
+__all__ = ["SETTLE_GAP", "box_bounds", "box_distance", "box_gap", "box_search",
+           "cylinder_bounds", "cylinder_distance", "cylinder_gap", "dot3", "segment_pair",
+           "tangent", "tangent_search", "two_line_min"]
+
+#: Relative gap [1 + upper, m] between the two tangents' bounds above which :func:`box_bounds` and
+#: :func:`cylinder_bounds` run their search (tightness only: both bounds are valid).
+SETTLE_GAP = 1e-9
 
 
 def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -194,7 +198,7 @@ def _settle(first, rest_search, c: np.ndarray, a: np.ndarray, par: np.ndarray,
 
 
 def box_bounds(c: np.ndarray, a: np.ndarray, e: np.ndarray,
-               gap: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+               gap: float = SETTLE_GAP) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) bounds on min_{t in [-1, 1]} dist(c + t a, box) (shapes as
     :func:`box_search`): the centre and end tangents first (:func:`tangent_search` without a
     step), already exact wherever the closest feature is a face or an end (their lower bound
@@ -204,7 +208,7 @@ def box_bounds(c: np.ndarray, a: np.ndarray, e: np.ndarray,
 
 
 def cylinder_bounds(c: np.ndarray, a: np.ndarray, par: np.ndarray, steps: int,
-                    gap: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+                    gap: float = SETTLE_GAP) -> tuple[np.ndarray, np.ndarray]:
     """The same for solid cylinders (par as :func:`cylinder_gap`): the two tangents, then
     ``steps`` cutting-plane steps (:func:`tangent_search`) where they leave a gap."""
     return _settle(lambda *x: tangent_search(cylinder_gap, *x, 0),
