@@ -27,6 +27,7 @@ import numpy as np
 from .bounds import DisplacementBound, certify_segment_pairs, segment_ends_clear
 from .distance import ExactDistance
 from .distance.lower import Evaluation, ExactLowerBounds, PrimitiveLowerBounds
+from .errors import ConfigError
 from .robot import Robot
 
 #: What :func:`certify_segments` reads lower bounds from (:mod:`cspace_ompl.distance.lower`).
@@ -66,6 +67,31 @@ class SegmentReason(StrEnum):
     LIMITS = "outside the joint limits"
     DEADLINE = "time limit reached"
 
+
+#: Smallest ``min_length`` [rad or m] a segment check accepts. A certified check of a segment of
+#: max-abs length L queries at most 2 L / min_length - 1 midpoints and holds at most
+#: L / min_length pending pieces (:meth:`_Pieces.too_short`), so min_length > 0 is what
+#: makes it terminate and this floor is what keeps it bounded: a segment across a whole
+#: revolute range (L = 2 pi) at 1e-6 is at most 1.3e7 midpoints.
+MIN_LENGTH_FLOOR = 1e-6
+
+
+def check_min_length(min_length: float) -> float:
+    """``min_length`` as a float, refused unless finite and at least :data:`MIN_LENGTH_FLOOR`.
+
+    Raises:
+        ConfigError: ``<argument>: min_length: ...`` with the valid range.
+    """
+    try:
+        value = float(min_length)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("<argument>", "min_length",
+                          f"expected a number >= {MIN_LENGTH_FLOOR:g} [rad], got {min_length!r}") from exc
+    if isinstance(min_length, bool) or not (math.isfinite(value) and value >= MIN_LENGTH_FLOOR):
+        raise ConfigError("<argument>", "min_length",
+                          f"expected a finite number >= {MIN_LENGTH_FLOOR:g} [rad] (the shortest "
+                          f"piece still bisected), got {min_length!r}")
+    return value
 
 
 #: Slack [rad or m] on the joint limits of the segment's ends, as in ``Robot.check_configuration``.
@@ -249,8 +275,8 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         source: The lower-bound source (robot, pairs, ``evaluate``).
         bound: The displacement bound for the same robot and pair list.
         starts, ends: Segment ends (s, n) [rad or m]; continuous joints go the short way round.
-        min_length: Smallest piece [rad or m, max-abs joint norm] that is still bisected; must be
-            positive.
+        min_length: Smallest piece [rad or m, max-abs joint norm] that is still bisected
+            (:func:`check_min_length`).
         cache: Optional :class:`DistanceCache` shared between calls (endpoint reuse).
         deadline: ``time.monotonic()`` value after which undecided segments give up.
 
@@ -258,8 +284,7 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         One :class:`SegmentResult` per segment (``queries``: the configurations evaluated for it;
         an evaluation shared by two segments counts for the first).
     """
-    if not min_length > 0:
-        raise ValueError(f"min_length must be positive, got {min_length!r}")
+    min_length = check_min_length(min_length)
     robot = source.robot
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, robot.n)
     # An end is the same configuration as start + dq (equal mod 2 pi on continuous joints, equal
@@ -796,7 +821,7 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["DiscreteResult", "DistanceCache", "SegmentReason", "SegmentResult", "certify_segment",
+__all__ = ["MIN_LENGTH_FLOOR", "DiscreteResult", "DistanceCache", "check_min_length", "SegmentReason", "SegmentResult", "certify_segment",
            "certify_segments", "check_ends",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
            "rounding_slack", "segment_points"]

@@ -51,7 +51,7 @@ body with an axis of the other); then a pattern search over directions that can 
 of (1) (:meth:`FclBackend._refine`). Each direction is tried with both signs, each is a valid
 bound, and a stage runs only for pairs the previous one left short of ``v - T``.
 
-With ``v`` fcl's value and ``T = tolerance`` the value returned for a pair is
+With ``v`` fcl's value and ``T`` = :data:`TOLERANCE` (1e-6 m) the value returned for a pair is
 
 * fcl says separated (``v > 0``) and ``lo >= v - T``, ``lo > 0``: ``v``. Then
   ``v - T <= lo <= sd``: over by at most ``T``, proved.
@@ -113,6 +113,8 @@ from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, MESH, OCTREE, SPHERE, Obstacle, Scene
 from .base import DistanceBackend
 from .shapes import allowed_pairs, check_fitted, coal_shape, quat_to_matrix
+from .solids import ClosedMeshes
+from .tolerances import pair_bounds, pair_tolerances
 
 import fcl  # noqa: E402
 import pinocchio as pin  # noqa: E402
@@ -283,14 +285,22 @@ _N_CANDIDATES = 1 + 2 * 6 + 9
 class FclBackend(DistanceBackend):
     """Signed pair distances through python-fcl, checked by support functions (module docstring).
 
-    ``tolerance`` (1e-6 m): a separation is over-estimated by at most that, by construction (bound
-    (1)); penetration depths of primitive pairs were measured never over-stated by more than
-    3e-9 m (not used to certify: ``trusts_depth`` is False). Separations fcl's GJK over-estimated
-    are replaced by the proved bound (conservative).
+    A separation is over-estimated by at most 1e-6 m, by construction (bound (1) of the module
+    docstring); penetration depths of primitive pairs were measured never over-stated by more
+    than 3e-9 m (not used to certify: ``trusts_depth`` is False). Separations fcl's GJK
+    over-estimated are replaced by the proved bound (conservative).
+
+    Solids and scale. Robot meshes are measured as their convex hulls
+    (``robot.solid_geometry()``, :mod:`.base`), pairs with a closed obstacle mesh get the inside
+    test of :mod:`.solids`, and the tolerance is per pair, T_p = 1e-6 + 2^-40 M_p
+    (:mod:`.tolerances`): the rule of the module docstring checks fcl's value against the fixed
+    1e-6 m, and the bound (1) itself is computed from coordinates of magnitude at most M_p in a
+    few dozen floating-point operations, so it errs by less than 2^-40 M_p: every value returned
+    minus T_p is at most the bound (1) in exact arithmetic, hence at most the solids' distance.
     """
 
     name = "fcl"
-    tolerance = TOLERANCE
+    base_tolerance = TOLERANCE
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         check_fitted(robot, scene)
@@ -298,7 +308,8 @@ class FclBackend(DistanceBackend):
         self.pairs = allowed_pairs(self.pairs, robot, scene)
         geoms = robot.geom_model.geometryObjects
         n_robot = len(geoms)
-        shapes = [fcl_shape(g.geometry, g.name) for g in geoms]
+        solids = [g.geometry for g in robot.solid_geometry().geometryObjects]
+        shapes = [fcl_shape(s, g.name) for s, g in zip(solids, geoms)]
         shapes += [obstacle_fcl_shape(o) for o in scene.obstacles]
         self._shapes = shapes
         self._objects = [fcl.CollisionObject(s.geometry, fcl.Transform()) for s in shapes]
@@ -327,6 +338,9 @@ class FclBackend(DistanceBackend):
                 shapes[b].primitive or shapes[b].halfspace is not None)
             pairs.append(dataclasses.replace(p, depth_exact=exact) if exact != p.depth_exact else p)
         self.pairs = tuple(pairs)
+        self.set_tolerances(pair_tolerances(pair_bounds(robot, scene, self.pairs, solids),
+                                            self.base_tolerance, 0.0))
+        self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
         self._body_a = np.array(body_a, dtype=np.int64)
         self._body_b = np.array(body_b, dtype=np.int64)
         self._exact = [p.depth_exact for p in self.pairs]
@@ -519,7 +533,7 @@ class FclBackend(DistanceBackend):
             self._raw(vals[k], dirs[k])
             R_all[k], t_all[k] = self._R, self._t
         vals, dirs = vals.reshape(-1), dirs.reshape(-1, 3)
-        T = self.tolerance
+        T = self.base_tolerance  # the check's own allowance (module docstring, Solids and scale)
         hs = np.tile(self._hs_mask, m)  # closed form (2): exact already
         out = np.where(hs, vals, np.minimum(vals, 0.0))  # else "in collision" only, no depth
         sep = (vals > 0.0) & ~hs
@@ -557,7 +571,10 @@ class FclBackend(DistanceBackend):
         if changed:
             log.debug("fcl: %d of %d separations not confirmed by bound (1)", changed, int(sep.sum()))
         self.clamped += changed
-        return out.reshape(m, P)
+        out = out.reshape(m, P)
+        if self.closed:
+            self.closed.apply(out, R_all, t_all)
+        return out
 
     def raw_pair_distances(self, q: np.ndarray) -> np.ndarray:
         """fcl's own answers (P,) at planning configuration q, before the separating-axis check.

@@ -204,7 +204,6 @@ class DiscreteMotionValidator(_Validator):
             raise PlanningError("give a resolution [rad] or a fraction of the space's extent")
         self.resolution = resolution
         self.fraction = None if resolution is not None else fraction
-        self.si = si
         if state_valid is None:
             space = si.getStateSpace()
             tmp = space.allocState()
@@ -294,7 +293,7 @@ class LazyMotionValidator(_Validator):
         Q = qa_arr[None, :] + t[:, None] * dq[None, :]
         Q[0] = qb  # the end state as given
         self.queries += k
-        return not bool(self.distance.in_collision_batch(Q, stop_at_first=True).any())
+        return not bool(self.distance.collision_filter_batch(Q, stop_at_first=True).any())
 
 
 def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
