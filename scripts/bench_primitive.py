@@ -49,6 +49,8 @@ from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict, compiled_ke
 from cspace_ompl.problem import load_mbm_problem
 from cspace_ompl.robot import load_robot
 
+ROOT = Path(__file__).resolve().parents[1]
+
 BATCHES = (1, 2, 4, 16, 64, 128)
 #: Configurations per motion of the collision-filter rows.
 MOTIONS = (10, 20, 30)
