@@ -405,7 +405,9 @@ def test_segment_pair_matches_the_exact_segment_distance(c1, a1, c2, a2, degener
     scale = 1e-12 * (1 + np.abs(np.concatenate([c1, a1, c2, a2])).sum())
     assert lo[0] <= exact + scale
     assert up[0] >= exact - scale
-    assert lo[0] >= exact - 1e-9 * (1 + exact)
+    # Tightness where it matters: a bound <= 0 is discarded (primitive.py, item 1), and at
+    # contact the closest points' difference is rounding, so its direction is arbitrary.
+    assert max(lo[0], 0.0) >= exact - 1e-9 * (1 + exact)
 
 
 # ============================================================================ exact geometry

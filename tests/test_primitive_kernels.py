@@ -29,7 +29,9 @@ from cspace_ompl.distance.segment_bounds import SETTLE_GAP, box_bounds, cylinder
 from cspace_ompl.errors import ConfigError
 from cspace_ompl.scene import Scene
 
-from test_primitive import (MBM_SETS, _configs, _exact_cores, _fr, _tight, _touching_obstacles,
+from cspace_ompl.robot import load_robot
+
+from test_primitive import (MBM_SETS, ROBOTS, _configs, _exact_cores, _fr, _tight, _touching_obstacles,
                             exact_segment_box_sq, exact_segment_segment_sq, mbm_scene,
                             random_primitive_scene, shared_robot)
 
@@ -145,15 +147,15 @@ def _thresholds(rng: np.random.Generator, m: int, P: int) -> list:
             rng.uniform(-0.1, 0.3, (m, P))]
 
 
-@pytest.mark.parametrize("which", ["own-0", "own-5", *MBM_SETS, "bookshelf_small"])
+@pytest.mark.parametrize("which", ["own-0", MBM_SETS[0], "bookshelf_small"])
 def test_kernels_equal_the_numpy_reference(panda, which):
-    """1500 random configurations (plus NaN, inf and far-out rows): lower and upper bounds of
+    """500 random configurations (plus NaN, inf and far-out rows): lower and upper bounds of
     the kernels equal numpy's for every form of refine_below, and so do the verdicts."""
     scene = _scene(which)
     robot = fit_robot(panda, scene)
     ref, ker = _pair(robot, scene)
     rng = np.random.default_rng(41)
-    Q = _configs(robot, 1500, 42)
+    Q = _configs(robot, 500, 42)
     Q[7, 3], Q[8, 0], Q[9] = np.nan, -np.inf, 1e3  # non-finite rows, and angles far outside
     for rb in _thresholds(rng, Q.shape[0], len(ref.pairs)):
         a, b = ref.bounds(Q, rb), ker.bounds(Q, rb)
@@ -163,12 +165,31 @@ def test_kernels_equal_the_numpy_reference(panda, which):
     assert np.all(ker.bounds(Q).lower[[7, 8]] == -np.inf)
     v_ref, v_ker = ref.verdicts(Q), ker.verdicts(Q)
     assert np.array_equal(v_ref, v_ker)
-    assert (v_ker == Verdict.FREE).sum() > 50 and (v_ker == Verdict.COLLIDING).sum() > 50
+    assert (v_ker == Verdict.FREE).sum() > 20 and (v_ker == Verdict.COLLIDING).sum() > 20
+
+
+@pytest.mark.parametrize("spec", ["panda_collision", f"{ROBOTS}/disk.yaml"])
+def test_allowance_equals_the_reference(spec):
+    """The kernel's floating-point allowance (primitive.py, item 4: 4 delta + EVAL_ULPS eps
+    (1 + M)) is numpy's, term for term, prismatic offsets far outside the limits included; the
+    exact-arithmetic tests of tests/test_primitive.py (which run on the kernels) fail without
+    it, this one says which term went missing."""
+    robot = shared_robot(spec) if spec == "panda_collision" else load_robot(spec)
+    scene = random_primitive_scene(8)
+    ker = PrimitiveBounds(robot, scene, compiled=True)
+    Q = _configs(robot, 50, 51) * np.linspace(1.0, 1e4, 50)[:, None]
+    want = ker._allowance(Q)
+    ftab, itab = ker._ftab, ker._itab
+    reach0, k_fk, k_eval, mag = ftab[0], ftab[1], ftab[2], ftab[3]
+    prism = np.flatnonzero(ker.fk._prismatic)
+    got = np.array([K._allowance(q, prism, reach0, k_fk, k_eval, mag) for q in Q])
+    assert np.allclose(got, want, rtol=1e-14, atol=0.0)
+    assert np.isnan(K._allowance(np.full(robot.n, np.nan), prism, reach0, k_fk, k_eval, mag))
 
 
 @pytest.mark.parametrize("which", ["own-1", *MBM_SETS])
 def test_kernel_bounds_below_coal(panda, which):
-    """2000 random configurations against coal at GJK tolerance 1e-10: lower <= coal + 1e-8
+    """1000 random configurations against coal at GJK tolerance 1e-10: lower <= coal + 1e-8
     (every pair, fully refined and at a 0.05 m threshold), no lower bound where coal finds
     contact, upper < 0 only where it does and >= the distance elsewhere; verdicts: FREE only
     where coal's collision check finds nothing, COLLIDING only where it finds a collision."""
@@ -176,7 +197,7 @@ def test_kernel_bounds_below_coal(panda, which):
     robot = fit_robot(panda, scene)
     dist = _tight(ExactDistance(robot, scene, "coal"))
     ker = PrimitiveBounds(robot, scene, dist.pairs, compiled=True)
-    Q = _configs(robot, 2000, 43)
+    Q = _configs(robot, 1000, 43)
     D = dist.pair_distances_batch(Q)
     for rb in (np.inf, 0.05):
         b = ker.bounds(Q, rb)

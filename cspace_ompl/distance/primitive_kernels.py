@@ -182,7 +182,7 @@ def _allowance(q, prism_cols, reach0, k_fk, k_eval, mag):
     for j in prism_cols:
         extra += abs(q[j])
     reach = reach0 + extra
-    return 4.0 * (k_fk * (1.0 + reach))
+    return 4.0 * (k_fk * (1.0 + reach)) + k_eval * (1.0 + reach + mag)
 
 
 # ============================================================================ closed forms
