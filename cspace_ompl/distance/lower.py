@@ -8,9 +8,10 @@ evaluates such numbers for a batch of configurations:
   (``ExactDistance.pair_tolerance`` bounds the error of each pair's distance, so
   D_p - tol_p <= d_p);
 * :class:`PrimitiveLowerBounds`: the closed forms of :mod:`.primitive` (already lower bounds on
-  the true distances: nothing is subtracted), evaluated for the whole batch in numpy, with the
-  exact backend asked only for the configurations the closed forms leave undecided, and for
-  small batches, where its per-call cost is lower (``scripts/bench_primitive.py``).
+  the true distances: nothing is subtracted), evaluated for the whole batch by the compiled
+  kernels (or in numpy without numba), with the exact backend asked only for the configurations
+  the closed forms leave undecided, and, in numpy, for small batches, where its per-call cost is
+  lower (``scripts/bench_primitive.py``).
 
 Both also report, per configuration, whether a collision was found there: proved by the closed
 forms' upper bounds (two bodies share a point), or the exact backend's verdict (distance <= 0).
@@ -20,6 +21,7 @@ A collision report only ever makes a check answer "not certified": it is never a
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,10 +29,11 @@ import numpy as np
 from . import ExactDistance
 from .primitive import PrimitiveBounds
 
-#: Batches smaller than this go to the exact backend even when the closed forms support every
-#: pair: numpy's fixed cost per call (about a hundred small operations) exceeds coal's cost for
-#: a few configurations (scripts/bench_primitive.py: 0.6x of coal at 4 configurations, 0.25x at
-#: 16, 0.13x at 64-128).
+#: Batches smaller than this go to the exact backend when the closed forms evaluate in numpy:
+#: numpy's fixed cost per call (about a hundred small operations) exceeds coal's cost for a few
+#: configurations (scripts/bench_primitive.py: 0.6x of coal at 4 configurations, 0.25x at 16,
+#: 0.13x at 64-128). The compiled kernels serve every batch: 0.07-0.17x of coal at one
+#: configuration, 0.03-0.05x from 16 on.
 MIN_PRIMITIVE_BATCH = 6
 
 
@@ -88,12 +91,13 @@ def _exact(distance: ExactDistance, Q: np.ndarray) -> Evaluation:
 class PrimitiveLowerBounds:
     """Closed-form lower bounds for whole batches, the exact backend for the rest.
 
-    For a batch of at least :data:`MIN_PRIMITIVE_BATCH` configurations: the closed forms of
+    For every batch (numpy: of at least :data:`MIN_PRIMITIVE_BATCH` configurations): the closed
+    forms of
     :class:`~.primitive.PrimitiveBounds` (lower bounds on the true distances, refined where they
     fall below ``need``), their upper bounds' collision proofs, and for every configuration that
     neither proves free (every pair's bound > 0) nor proves in collision, the exact backend's
     D - tol, taken pair by pair where it is larger (both are valid lower bounds, so is their
-    maximum) and its verdict. Smaller batches go to the exact backend alone.
+    maximum) and its verdict. Smaller batches (numpy only) go to the exact backend alone.
 
     Args:
         distance: The exact distance object (robot, scene, pairs and fallback).
@@ -111,6 +115,7 @@ class PrimitiveLowerBounds:
             raise ValueError("every pair must be supported by the closed forms")
         self.evaluated = 0
         self.exact_fallbacks = 0
+        self._min_batch = 1 if self.primitive.compiled else MIN_PRIMITIVE_BATCH
 
     #: Its cost per configuration falls with the batch (certify_segments evaluates several
     #: bisection levels at once for it).
@@ -127,7 +132,7 @@ class PrimitiveLowerBounds:
         Q = np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n)
         m = Q.shape[0]
         self.evaluated += m
-        if m < MIN_PRIMITIVE_BATCH or not len(self.pairs):
+        if m < self._min_batch or not len(self.pairs):
             return _exact(self.distance, Q)
         b = self.primitive.bounds(Q, refine_below=np.inf if need is None else need)
         lower = b.lower
@@ -145,17 +150,32 @@ class PrimitiveLowerBounds:
 USE_CLOSED_FORMS = True
 
 
-def lower_bound_source(distance: ExactDistance) -> ExactLowerBounds | PrimitiveLowerBounds:
-    """The lower-bound source for ``distance``'s robot and scene: the closed forms when they
-    support every pair (capsule and sphere robots among boxes, cylinders, spheres and capsules)
-    and :data:`USE_CLOSED_FORMS`, else the exact backend."""
+_CLOSED_FORMS: "weakref.WeakKeyDictionary[ExactDistance, PrimitiveBounds | None]" = \
+    weakref.WeakKeyDictionary()
+
+
+def closed_forms(distance: ExactDistance) -> PrimitiveBounds | None:
+    """The closed forms of ``distance``'s robot, scene and pairs when they support every pair
+    (capsule and sphere robots among boxes, cylinders, spheres and capsules) and
+    :data:`USE_CLOSED_FORMS`, else None; built once per distance object (the certificate's
+    source and the planning filter share them)."""
     if not USE_CLOSED_FORMS:
-        return ExactLowerBounds(distance)
-    primitive = PrimitiveBounds(distance.robot, distance.scene, distance.pairs)
-    if len(distance.pairs) and primitive.supported.all():
+        return None
+    if distance not in _CLOSED_FORMS:
+        primitive = PrimitiveBounds(distance.robot, distance.scene, distance.pairs)
+        ok = len(distance.pairs) and primitive.supported.all()
+        _CLOSED_FORMS[distance] = primitive if ok else None
+    return _CLOSED_FORMS[distance]
+
+
+def lower_bound_source(distance: ExactDistance) -> ExactLowerBounds | PrimitiveLowerBounds:
+    """The lower-bound source for ``distance``'s robot and scene: the closed forms where
+    :func:`closed_forms` gives them, else the exact backend."""
+    primitive = closed_forms(distance)
+    if primitive is not None:
         return PrimitiveLowerBounds(distance, primitive)
     return ExactLowerBounds(distance)
 
 
 __all__ = ["Evaluation", "ExactLowerBounds", "MIN_PRIMITIVE_BATCH", "PrimitiveLowerBounds",
-           "lower_bound_source"]
+           "closed_forms", "lower_bound_source"]

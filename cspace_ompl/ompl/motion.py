@@ -30,6 +30,7 @@ from ompl import base as ob
 
 from ..bounds import DisplacementBound
 from ..distance import ExactDistance
+from ..distance.filters import collision_filter
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..robot import Robot
@@ -249,7 +250,8 @@ class LazyMotionValidator(_Validator):
 
     Args:
         si: The OMPL space information.
-        distance: The exact distance object (its ``in_collision_batch``).
+        distance: The exact distance object (its planning filter,
+            :func:`cspace_ompl.distance.filters.collision_filter`).
         fraction: Spacing of the tested states, a fraction of the space's maximum extent in its
             own metric (OMPL's default 0.01).
     """
@@ -258,6 +260,7 @@ class LazyMotionValidator(_Validator):
                  fraction: float = 0.01, read: Reader | None = None) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
+        self._collides = collision_filter(distance)
         self._extent = ompl_max_extent(self.robot)
         self.fraction = fraction
         self._wraps = bool(self.robot.wraps.any())
@@ -293,7 +296,7 @@ class LazyMotionValidator(_Validator):
         Q = qa_arr[None, :] + t[:, None] * dq[None, :]
         Q[0] = qb  # the end state as given
         self.queries += k
-        return not bool(self.distance.collision_filter_batch(Q, stop_at_first=True).any())
+        return not bool(self._collides(Q, stop_at_first=True).any())
 
 
 def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,

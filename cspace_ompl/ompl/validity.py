@@ -27,6 +27,7 @@ import numpy as np
 from ompl import base as ob
 
 from ..distance import ExactDistance
+from ..distance.filters import collision_filter
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..maps.cells import Label
@@ -71,8 +72,9 @@ class _Checker(ob.StateValidityChecker):
 class ExactChecker(_Checker):
     """Valid iff the exact backend finds no collision (one query per call; coal answers it with
     a collision-only check that stops at the first colliding pair). With ``fast`` the backend's
-    collision filter answers instead (``ExactDistance.collision_filter_batch``: cheaper, may
-    miss contacts): for planners whose paths are certified afterwards (motion ``"lazy"``)."""
+    planning filter answers instead (:func:`cspace_ompl.distance.filters.collision_filter`:
+    cheaper, never a certificate): for planners whose paths are certified afterwards (motion
+    ``"lazy"``)."""
 
     mode = "exact"
 
@@ -80,7 +82,7 @@ class ExactChecker(_Checker):
                  read: Reader | None = None, fast: bool = False) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
-        self._collides = distance.collision_filter_batch if fast else distance.in_collision_batch
+        self._collides = collision_filter(distance) if fast else distance.in_collision_batch
 
     def valid_q(self, q: Sequence[float]) -> bool:
         return not bool(self._collides(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
