@@ -48,7 +48,10 @@ Tables. A numba call costs about half a microsecond per array argument, so the c
 that :class:`~.primitive.PrimitiveBounds` builds travel as two flat arrays, one of floats and one
 of integers (:func:`pack`; :func:`evaluate` slices them once per call).
 Functions are compiled on first use and cached on disk (``cache=True``): a second process loads
-them instead of compiling.
+them instead of compiling. The cache lives in the package's ``__pycache__`` where that is
+writable, else in numba's user-wide cache (``$XDG_CACHE_HOME/numba``, or ``NUMBA_CACHE_DIR``),
+so an installation in a read-only folder caches too (scripts/bench_primitive.py, ``compile``:
+about 20 s to compile, 1-1.5 s to load, on this machine).
 """
 
 from __future__ import annotations
