@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cspace_ompl.distance import ExactDistance
+from cspace_ompl.distance.lower import closed_forms
 from cspace_ompl.errors import ConfigError, PlanningError
 from cspace_ompl.maps.selection import MapOptions
 from cspace_ompl.planning import (NO_SO2_PLANNERS, PLANNERS, PlanResult, load_path, plan, save_path, verify)
@@ -125,7 +126,11 @@ def test_wraparound_across_pi(seed):
 def test_exact_mode_and_counters(seed):
     r = plan(seed, approx="exact", seed=2, time=2.0)
     assert r.found and r.verification.certified and r.map_hash is None
-    assert r.validity_checks > 0 and r.motion_checks > 0 and r.distance_queries > 0
+    assert r.validity_checks > 0 and r.motion_checks > 0
+    # The lazy filter answers from the compiled closed forms where they decide
+    # (cspace_ompl/distance/filters.py): the exact backend is then asked nothing while planning.
+    pb = closed_forms(ExactDistance(seed.robot, seed.scene, seed.backend))
+    assert (r.distance_queries == 0) if pb is not None and pb.compiled else r.distance_queries > 0
 
 
 def test_start_or_goal_in_collision(seed):
