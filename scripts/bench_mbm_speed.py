@@ -17,7 +17,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from cspace_ompl.bench import markdown_table, provenance
-from cspace_ompl.bench.speed import MODES, mbm_problems, random_end_problems, speed_sweep, speed_table
+from cspace_ompl.bench.speed import (MODES, mbm_problems, random_end_problems, speed_sweep,
+                                      speed_table, warm_up)
 from cspace_ompl.robot import load_robot
 
 DEFAULT_MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
@@ -47,6 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     else:
         sets = [(d.name, random_end_problems(d, robot, args.limit)) for d in folders]
     modes = args.modes.split(",")
+    first = next((ps[0] for _, ps in sets if ps), None)
+    if first is not None:
+        warm = warm_up(first, modes)
+        print("warm-up (first call of each mode in this process, untimed): "
+              + ", ".join(f"{m} {s:.2f} s" for m, s in warm.items()), file=sys.stderr)
     rows = speed_sweep(sets, modes=modes, seeds=args.seeds, time_limit=args.time, log=sys.stderr)
     head, body = speed_table(rows, modes)
     print(f"## {args.robot}: certified plan() against the plain OMPL baseline "

@@ -11,6 +11,11 @@ In one process, interleaved problem by problem and seed by seed:
 * ``baseline_fine``: the same at a 10x finer motion resolution (0.1%);
 * ``certified``: :func:`cspace_ompl.planning.plan` in its default (certified) mode.
 
+Before the timed runs every mode plans the first problem once, untimed (:func:`warm_up`): a
+process's first certified call compiles cspace_ompl's numba kernels or loads them from numba's
+cache (tens of seconds once per install, about a second per process after), which a user pays
+once, not per plan; :func:`warm_up` returns what that took so the benchmark can print it.
+
 Timed: the total wall time of each call (setup, planning, and for ``certified`` the
 certification and repairs of the path): what a user waits for. Every returned path of every mode
 is checked densely (every 1e-3 rad of max-abs joint motion) with exact collision queries
@@ -199,6 +204,23 @@ def random_end_problems(folder: str | Path, robot: Any, limit: int, seed: int = 
                 free.pop()
         if len(out) >= limit:
             break
+    return out
+
+
+def warm_up(problem: Problem, modes: Sequence[str] = MODES) -> dict[str, float]:
+    """Plan ``problem`` once in every mode, untimed by the sweep; returns the seconds each took
+    (the certified one includes compiling or loading the numba kernels)."""
+    from ..planning import plan
+
+    out = {}
+    for mode in modes:
+        t0 = time.perf_counter()
+        if mode == "certified":
+            plan(problem, time=1.0, seed=0)
+        else:
+            baseline_plan(problem, time_limit=1.0, seed=0,
+                          fraction=0.01 if mode == "baseline" else 0.001)
+        out[mode] = time.perf_counter() - t0
     return out
 
 

@@ -120,32 +120,56 @@ def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
     radius. The centre does not move with the limits, so a robot translated far away together
     with its scene keeps its balls' radii (and the pairs' spans).
     """
+    frames = _ball_frames(robot)
+    geoms = robot.geom_model.geometryObjects
+    shapes = [g.geometry for g in geoms] if shapes is None else shapes
+    out = []
+    for (centre, reach), shape in zip(frames, shapes):
+        size = shape_radius(shape)
+        out.append(BodyBall(centre.copy(), reach + size, size))
+    return out
+
+
+#: :func:`_ball_frames` of recently used robots, by content hash (a Python loop over every
+#: body's chain: milliseconds for the Panda, paid once per robot rather than per backend).
+_FRAMES_CACHE: dict[str, list[tuple[np.ndarray, float]]] = {}
+
+
+def _ball_frames(robot: Robot) -> list[tuple[np.ndarray, float]]:
+    """Per robot geometry: the ball's centre (3,) [m] and its radius [m] before the body's own
+    radius is added (:func:`robot_balls`; depends on the robot only, remembered for the last 32
+    robots by content hash, the key that the joint radii use too)."""
+    key = robot.content_hash()
+    frames = _FRAMES_CACHE.get(key)
+    if frames is not None:
+        return frames
     model = robot.model
     data = model.createData()
     mid = np.where(robot.wraps, 0.0, 0.5 * (robot.lower + robot.upper))
     pin.forwardKinematics(model, data, robot.to_pin(mid))
     planning = {p.joint_id: p for p in robot.planning_joints}
     travel = _travel(robot)
-    geoms = robot.geom_model.geometryObjects
-    shapes = [g.geometry for g in geoms] if shapes is None else shapes
-    out = []
-    for g, shape in zip(geoms, shapes):
-        size = shape_radius(shape)
+    frames = []
+    for g in robot.geom_model.geometryObjects:
         chain = list(model.supports[g.parentJoint])
         rev = next((j for j in chain if j in planning and planning[j].kind != PRISMATIC), None)
         before = chain if rev is None else chain[:chain.index(rev)]
-        radius = sum(0.5 * (planning[j].upper - planning[j].lower) for j in before
-                     if j in planning)
+        reach = sum(0.5 * (planning[j].upper - planning[j].lower) for j in before
+                    if j in planning)
         if rev is None:
             M = data.oMi[g.parentJoint] * g.placement
-            out.append(BodyBall(np.asarray(M.translation, dtype=np.float64).copy(),
-                                radius + size, size))
+            frames.append((np.asarray(M.translation, dtype=np.float64).copy(), reach))
             continue
         o = data.oMi[rev].translation
-        radius += sum(_joint_hop(robot, data, j, travel) for j in chain[chain.index(rev) + 1:])
-        radius += float(np.linalg.norm(g.placement.translation)) + size
-        out.append(BodyBall(np.asarray(o, dtype=np.float64).copy(), radius, size))
-    return out
+        reach += sum(_joint_hop(robot, data, j, travel) for j in chain[chain.index(rev) + 1:])
+        reach += float(np.linalg.norm(g.placement.translation))
+        frames.append((np.asarray(o, dtype=np.float64).copy(), reach))
+    for c, _ in frames:
+        c.setflags(write=False)
+    if len(_FRAMES_CACHE) >= 32:
+        _FRAMES_CACHE.pop(next(iter(_FRAMES_CACHE)))
+    _FRAMES_CACHE[key] = frames
+    return frames
 
 
 def obstacle_ball(o: Obstacle, shape=None) -> tuple[np.ndarray, float]:
@@ -200,23 +224,34 @@ def pair_bounds(robot: Robot, scene: Scene, pairs: tuple[Pair, ...], shapes=None
            if not meshes and o.mesh_file and o.vertices is None
            else obstacle_ball(o, None if obstacle_shapes is None else obstacle_shapes[k])
            for k, o in enumerate(scene.obstacles)]
-    M = np.empty(len(pairs))
-    S = np.empty(len(pairs))
-    for k, p in enumerate(pairs):
-        a = balls[p.a]
-        if p.self_pair:
-            b = balls[p.b]
-            M[k] = a.magnitude + b.magnitude
-            S[k] = float(np.linalg.norm(a.centre - b.centre)) + a.radius + b.radius
-            continue
-        o = scene.obstacles[p.b]
-        c, r = obs[p.b]
-        M[k] = a.magnitude + float(np.linalg.norm(c)) + r
-        if o.kind == HALFSPACE:
-            n_w, d_w = _world_halfspace(o)
-            S[k] = abs(float(n_w @ a.centre) + d_w) + a.radius
-        else:
-            S[k] = float(np.linalg.norm(a.centre - c)) + a.radius + r
+    P = len(pairs)
+    M, S = np.empty(P), np.empty(P)
+    if P == 0:
+        return PairBounds(M, S)
+    centre = np.array([b.centre for b in balls], dtype=np.float64).reshape(-1, 3)
+    radius = np.array([b.radius for b in balls], dtype=np.float64)
+    mag = np.linalg.norm(centre, axis=1) + radius
+    a = np.array([p.a for p in pairs], dtype=np.int64)
+    b = np.array([p.b for p in pairs], dtype=np.int64)
+    own = np.array([p.self_pair for p in pairs], dtype=bool)
+    # Self pairs: both bodies' balls.
+    sa, sb = a[own], b[own]
+    M[own] = mag[sa] + mag[sb]
+    S[own] = np.linalg.norm(centre[sa] - centre[sb], axis=1) + radius[sa] + radius[sb]
+    # Robot-obstacle pairs: the body's ball and the obstacle's.
+    world = np.flatnonzero(~own)
+    if world.size:
+        oc = np.array([c for c, _ in obs], dtype=np.float64).reshape(-1, 3)
+        orad = np.array([r for _, r in obs], dtype=np.float64)
+        wa, wb = a[world], b[world]
+        M[world] = mag[wa] + np.linalg.norm(oc[wb], axis=1) + orad[wb]
+        S[world] = np.linalg.norm(centre[wa] - oc[wb], axis=1) + radius[wa] + orad[wb]
+        for k in world:
+            o = scene.obstacles[pairs[k].b]
+            if o.kind == HALFSPACE:
+                n_w, d_w = _world_halfspace(o)
+                ball = balls[pairs[k].a]
+                S[k] = abs(float(n_w @ ball.centre) + d_w) + ball.radius
     return PairBounds(M, S)
 
 
