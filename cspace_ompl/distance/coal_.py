@@ -88,18 +88,10 @@ class CoalBackend(DistanceBackend):
         check_fitted(robot, scene)
         super().__init__(robot, scene)
         self.pairs = allowed_pairs(self.pairs, robot, scene)
-        gm = pin.GeometryModel(robot.solid_geometry())
-        gm.removeAllCollisionPairs()
+        solid = robot.solid_geometry()
         geoms = robot.geom_model.geometryObjects
-        solids = [g.geometry for g in gm.geometryObjects]
-        n_robot = len(geoms)
+        solids = [g.geometry for g in solid.geometryObjects]
         obstacle_shapes = [coal_shape(o) for o in scene.obstacles]
-        for o, shape in zip(scene.obstacles, obstacle_shapes):
-            gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, obstacle_placement(o),
-                                                    shape))
-        for p in self.pairs:
-            b = p.b if p.self_pair else n_robot + p.b
-            gm.addCollisionPair(pin.CollisionPair(p.a, b))
         # Depth flags: coal's EPA is not trusted with cylinders and cones.
         unreliable = [type(g.geometry).__name__ in _EPA_UNRELIABLE for g in geoms]
         pairs = []
@@ -112,9 +104,40 @@ class CoalBackend(DistanceBackend):
             pair_bounds(robot, scene, self.pairs, solids, obstacle_shapes),
             self.base_tolerance, GJK_RELATIVE))
         self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
+        self._pool = None  # the broad phase of collision_batch, built on first use
+        self._solid, self._obstacle_shapes = solid, obstacle_shapes
+
+    #: Attributes :meth:`_build_model` sets: the coal collision model is built on the first
+    #: query, not with the backend (a planner whose closed forms decide every query never needs
+    #: it; building it is most of the backend's construction time).
+    _MODEL_ATTRIBUTES = frozenset({"geom_model", "geom_data", "data", "_results", "_get",
+                                   "constant_pairs", "_constant", "_varying",
+                                   "_results_varying"})
+
+    def __getattr__(self, name: str):
+        # Called only for attributes not set yet: build the collision model once, then answer.
+        if name in CoalBackend._MODEL_ATTRIBUTES and "_solid" in self.__dict__:
+            self._build_model()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _build_model(self) -> None:
+        """The Pinocchio geometry model of the robot's solids, the obstacles and every pair; its
+        data, with the distance requests' tolerances; the pairs no planning joint moves,
+        computed once."""
+        robot, scene = self.robot, self.scene
+        gm = pin.GeometryModel(self.__dict__.pop("_solid"))
+        gm.removeAllCollisionPairs()
+        geoms = robot.geom_model.geometryObjects
+        n_robot = len(geoms)
+        for o, shape in zip(scene.obstacles, self.__dict__.pop("_obstacle_shapes")):
+            gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, obstacle_placement(o),
+                                                    shape))
+        for p in self.pairs:
+            b = p.b if p.self_pair else n_robot + p.b
+            gm.addCollisionPair(pin.CollisionPair(p.a, b))
         self.geom_model = gm
         self.geom_data = pin.GeometryData(gm)
-        self._pool = None  # the broad phase of collision_batch, built on first use
         for req in self.geom_data.distanceRequests:
             req.gjk_tolerance = GJK_TOLERANCE
             req.epa_tolerance = GJK_TOLERANCE
