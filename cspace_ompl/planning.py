@@ -232,6 +232,19 @@ def _closest_message(distance: ExactDistance, q: np.ndarray, what: str) -> str |
     return f"{what} configuration is in {kind}: {c.link} / {c.other} ({depth})"
 
 
+def _proved_free(distance: ExactDistance, Q: np.ndarray) -> np.ndarray:
+    """(m,) True where the closed forms prove configuration Q[i] free (their FREE verdict is a
+    proof: every pair's certified lower bound is positive); False where they cannot say, or
+    where the robot and scene have no closed forms (the caller then asks the exact backend)."""
+    from .distance.lower import closed_forms
+    from .distance.primitive import Verdict
+
+    primitive = closed_forms(distance)
+    if primitive is None:
+        return np.zeros(Q.shape[0], dtype=bool)
+    return np.asarray(primitive.verdicts(Q)) == int(Verdict.FREE)
+
+
 def _make_planner(name: str, si: Any) -> Any:
     from ompl import geometric as og
 
@@ -281,8 +294,9 @@ def _validate(problem: Any, approx: str, planner: str, time: float,
     start = robot.check_configuration(problem.start, "start")
     goal = robot.check_configuration(problem.goal, "goal")
     distance = ExactDistance(robot, problem.scene, backend or problem.backend)
-    for q, what in ((start, "start"), (goal, "goal")):
-        msg = _closest_message(distance, q, what)
+    proved = _proved_free(distance, np.vstack([start, goal]))
+    for q, what, free in ((start, "start", proved[0]), (goal, "goal", proved[1])):
+        msg = None if free else _closest_message(distance, q, what)
         if msg is not None:
             raise PlanningError(msg)
     return _Request(start, goal, distance)
