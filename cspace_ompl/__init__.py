@@ -11,7 +11,15 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .errors import ConfigError, ConfigurationError, CSpaceError, MapFileError, MapMismatch, PlanningError, UnknownRobot
+from .errors import (
+    ConfigError,
+    ConfigurationError,
+    CSpaceError,
+    MapFileError,
+    MapMismatch,
+    PlanningError,
+    UnknownRobot,
+)
 from .robot import Robot, load_robot
 from .scene import Obstacle, Scene
 

@@ -20,12 +20,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 
+import coal
+import pinocchio as pin
+
 from .errors import ConfigError
 from .robot import Robot
 from .scene import Scene
-
-import coal  # noqa: E402
-import pinocchio as pin  # noqa: E402
 
 
 def needs_fitting(robot: Robot, scene: Scene) -> bool:

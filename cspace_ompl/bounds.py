@@ -10,8 +10,8 @@ Notation. Planning joints j = 1..n (revolute and continuous: angles [rad]; prism
 joint; obstacles o. A *pair* p is a robot-obstacle pair (g, o) or a self pair (g, h); the distance
 backends return its signed distance d_p(q) [m] (negative: minus the penetration depth, where the
 pair is two convex solids) up to an error tol_p [m] on the FREE side: d_p >= D_p - tol_p for the
-*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a planning configuration q,
-p_g(x, q) is the world position of the body point x. A *cell* is a box
+*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a
+planning configuration q, p_g(x, q) is the world position of the body point x. A *cell* is a box
 Box(c, delta) = {q : |q_j - c_j| <= delta_j for every j} with centre c and half-widths
 delta_j >= 0; a *segment* is the straight line from q_a to q_b. R[g, j] is the per-joint radius
 (item 1) and B_p(dq) pair p's displacement bound for the joint offsets |dq| (item 2).
@@ -55,12 +55,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .distance.base import Pair
 from .errors import ConfigError
 from .robot import PRISMATIC, Robot
-
-import pinocchio as pin  # noqa: E402
 
 BOUND_KINDS = ("global", "joint", "link")
 
@@ -642,7 +641,7 @@ class _LinkPairRule:
     mask_b: np.ndarray
 
     @classmethod
-    def build(cls, moves: np.ndarray, pairs: tuple[Pair, ...]) -> "_LinkPairRule":
+    def build(cls, moves: np.ndarray, pairs: tuple[Pair, ...]) -> _LinkPairRule:
         """The rule for ``pairs`` (:func:`cspace_ompl.distance.build_pairs` order), with
         ``moves`` (G, n): joint j moves geometry g."""
         n = moves.shape[1]
@@ -735,7 +734,7 @@ class DisplacementBound:
 
     @classmethod
     def build(cls, robot: Robot, pairs: tuple[Pair, ...], kind: str = "link",
-              local: bool | None = None) -> "DisplacementBound":
+              local: bool | None = None) -> DisplacementBound:
         """The bound of ``kind`` for ``robot`` and ``pairs``.
 
         Args:
@@ -747,7 +746,8 @@ class DisplacementBound:
                 None: :data:`LOCAL_RADII_DEFAULT` (by default :func:`local_radii_pay`).
         """
         if kind not in BOUND_KINDS:
-            raise ConfigError("<argument>", "bound", f"unknown bound {kind!r}; valid: {', '.join(BOUND_KINDS)}")
+            raise ConfigError("<argument>", "bound",
+                              f"unknown bound {kind!r}; valid: {', '.join(BOUND_KINDS)}")
         R = _cached_joint_radii(robot)
         Rj = R.max(axis=0) if R.size else np.zeros(robot.n)
         L = float(np.linalg.norm(Rj))

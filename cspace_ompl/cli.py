@@ -26,12 +26,27 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from . import __version__
-from .cli_args import (SEED, Formatter, Number, OneLineParser, UsageError, discrete_or_step,
-                       joint_pair)
-from .cli_commands import (EXIT_BAD_INPUT, EXIT_NO, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM,
-                           OPTIMIZING_PLANNERS, Terminated, cmd_bench_completeness, cmd_bench_mbm,
-                           cmd_build, cmd_cells, cmd_check, cmd_plan, cmd_problems, cmd_show,
-                           cmd_verify, interrupt_code, signal_name)
+from .cli_args import SEED, Formatter, Number, OneLineParser, UsageError, discrete_or_step, joint_pair
+from .cli_commands import (
+    EXIT_BAD_INPUT,
+    EXIT_NO,
+    EXIT_OK,
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    OPTIMIZING_PLANNERS,
+    Terminated,
+    cmd_bench_completeness,
+    cmd_bench_mbm,
+    cmd_build,
+    cmd_cells,
+    cmd_check,
+    cmd_plan,
+    cmd_problems,
+    cmd_show,
+    cmd_verify,
+    interrupt_code,
+    signal_name,
+)
 from .errors import CSpaceError
 from .examples import DEFAULT_PROBLEM
 

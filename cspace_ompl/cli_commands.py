@@ -22,12 +22,12 @@ import numpy as np
 from .errors import ConfigError, MapMismatch
 from .examples import DEFAULT_PROBLEM
 
-EXIT_OK, EXIT_NO, EXIT_BAD_INPUT = 0, 1, 2
-EXIT_SIGINT, EXIT_SIGTERM = 130, 143
-
 #: Planners that improve their path until the time limit with ``--optimize`` (the others stop
 #: at their first solution either way).
 from .planning import OPTIMIZING_PLANNERS
+
+EXIT_OK, EXIT_NO, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 class Terminated(KeyboardInterrupt):

@@ -68,7 +68,7 @@ def decode_text(src: str, data: bytes) -> str:
 class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
     """PyYAML's safe loader, refusing a mapping key given twice (PyYAML keeps the last one)."""
 
-    def construct_mapping(self, node, deep=False):  # noqa: D401 - PyYAML's hook
+    def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
             seen: set[Any] = set()
             for key_node, _ in node.value:
@@ -88,7 +88,7 @@ class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ign
 def parse_yaml(src: str, text: str) -> Any:
     """Parse YAML text (any document, possibly None); ConfigError naming ``src`` on failure."""
     try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a safe loader
+        return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else ""

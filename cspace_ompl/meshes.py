@@ -12,12 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import coal
 import numpy as np
 
 from .errors import ConfigError
 from .fields import parser_stderr
-
-import coal  # noqa: E402
 
 
 def load_mesh_file(src: str, field: str, path: Path, scale: tuple[float, float, float]

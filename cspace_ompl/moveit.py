@@ -48,13 +48,42 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .fields import (boolean, check_keys, integer, mapping, name_list, number, positive,
-                     sequence, string, unit_quaternion, vector)
+from .fields import (
+    boolean,
+    check_keys,
+    integer,
+    mapping,
+    name_list,
+    number,
+    positive,
+    sequence,
+    string,
+    unit_quaternion,
+    vector,
+)
 from .meshes import check_mesh, is_closed
 from .octomap import decode
-from .scene import (BOX, CYLINDER, HALFSPACE, IDENTITY_POSE, MESH, OCTREE, SPHERE,
-                    AllowedCollisions, AttachedObject, Obstacle, Pose, Scene, canonical, compose,
-                    finite, mesh_from_file, mesh_scale, point, warn_if_open)
+from .scene import (
+    BOX,
+    CYLINDER,
+    HALFSPACE,
+    IDENTITY_POSE,
+    MESH,
+    OCTREE,
+    SPHERE,
+    AllowedCollisions,
+    AttachedObject,
+    Obstacle,
+    Pose,
+    Scene,
+    canonical,
+    compose,
+    finite,
+    mesh_from_file,
+    mesh_scale,
+    point,
+    warn_if_open,
+)
 
 #: MoveIt ``shape_msgs/SolidPrimitive`` type constants.
 _MOVEIT_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}

@@ -40,8 +40,14 @@ from .distance import ExactDistance
 from .distance.lower import lower_bound_source
 from .errors import ConfigError, ConfigurationError, PlanningError
 from .maps.selection import MapOptions
-from .segment import (MIN_LENGTH_FLOOR, DistanceCache, SegmentReason, SegmentResult,
-                      certify_segments, check_min_length)
+from .segment import (
+    MIN_LENGTH_FLOOR,
+    DistanceCache,
+    SegmentReason,
+    SegmentResult,
+    certify_segments,
+    check_min_length,
+)
 
 log = logging.getLogger(__name__)
 
@@ -209,7 +215,7 @@ class CertificationTools:
     source: Any
 
 
-_TOOLS: "weakref.WeakKeyDictionary[ExactDistance, CertificationTools]" = weakref.WeakKeyDictionary()
+_TOOLS: weakref.WeakKeyDictionary[ExactDistance, CertificationTools] = weakref.WeakKeyDictionary()
 
 
 def certification_tools(distance: ExactDistance) -> CertificationTools:
@@ -681,5 +687,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "OPTIMIZING_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
-           "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]
+__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "OPTIMIZING_PLANNERS", "PLANNERS", "PlanResult",
+           "UNSAFE_PLANNERS", "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]

@@ -161,7 +161,7 @@ class ProblemSpec:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_file(cls, path: str | os.PathLike, robot: str | None = None) -> "ProblemSpec":
+    def from_file(cls, path: str | os.PathLike, robot: str | None = None) -> ProblemSpec:
         """The spec of a problem file, as :func:`cspace_ompl.problem.load_problem` reads it
         (only the scene, and a robot given as a file, are loaded to list their meshes).
 
@@ -185,7 +185,7 @@ class ProblemSpec:
         return cls(rel(Path(path).resolve()), contents, robot_field)
 
     @classmethod
-    def from_problem(cls, problem: Problem) -> "ProblemSpec":
+    def from_problem(cls, problem: Problem) -> ProblemSpec:
         """The spec of a problem loaded from its file (``problem.source``) with its own robot."""
         return cls.from_file(problem.source)
 

@@ -21,13 +21,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .errors import ConfigError, ConfigurationError, UnknownRobot
 from .fields import boolean, name_list, parser_stderr, string
 from .robot_yaml import file_field, fixed_values, read_robot_yaml
 from .srdf import group_joint_ids, read_srdf
-
-import pinocchio as pin  # noqa: E402  (after our modules so import errors name us first)
 
 REVOLUTE, CONTINUOUS, PRISMATIC = "revolute", "continuous", "prismatic"
 

@@ -25,14 +25,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import coal
 import numpy as np
+import pinocchio as pin
 
 from .errors import ConfigError
-from .fields import (boolean, check_keys, interval, mapping, name_list, nonnegative, number,
-                     positive, read_yaml, sequence, string)
-
-import coal  # noqa: E402
-import pinocchio as pin  # noqa: E402
+from .fields import (
+    boolean,
+    check_keys,
+    interval,
+    mapping,
+    name_list,
+    nonnegative,
+    number,
+    positive,
+    read_yaml,
+    sequence,
+    string,
+)
 
 ROBOT_TYPES = ("planar_arm", "disk", "urdf")
 

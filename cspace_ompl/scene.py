@@ -20,12 +20,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .errors import ConfigError, OpenMeshWarning
 from .fields import positive, read_text, read_yaml, vector
 from .meshes import is_closed, load_mesh_file
-
-import pinocchio as pin  # noqa: E402
 
 #: Half-height [m] of the z extent given to obstacles of a 2-D scene. Chosen much larger than any
 #: planar workspace here, so the z faces never decide a distance or a penetration depth.

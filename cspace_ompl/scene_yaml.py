@@ -9,9 +9,24 @@ from typing import Any
 
 from .errors import ConfigError
 from .fields import boolean, number, positive, require, unit_quaternion, vector
-from .scene import (_IDENTITY, BOX, CAPSULE, CYLINDER, MESH, OBSTACLE_TYPES, PLANAR_HALF_HEIGHT,
-                    SPHERE, Obstacle, Quat, Scene, finite, mesh_from_file, mesh_scale, point,
-                    quat_from_rpy)
+from .scene import (
+    _IDENTITY,
+    BOX,
+    CAPSULE,
+    CYLINDER,
+    MESH,
+    OBSTACLE_TYPES,
+    PLANAR_HALF_HEIGHT,
+    SPHERE,
+    Obstacle,
+    Quat,
+    Scene,
+    finite,
+    mesh_from_file,
+    mesh_scale,
+    point,
+    quat_from_rpy,
+)
 
 
 def _require(src: str, item: Mapping[str, Any], pre: str, key: str, kind: str, needs: str) -> Any:
@@ -150,8 +165,8 @@ def _parse_box(src: str, pre: str, name: str, item: Mapping[str, Any], dim: int)
             if not lo[k] < hi[k]:
                 raise ConfigError(src, f"{pre}.max", f"max must exceed min on every axis "
                                                      f"(axis {'xyz'[k]}: {hi[k]:g} <= {lo[k]:g})")
-        size = tuple(h - l for l, h in zip(lo, hi))
-        centre = tuple((l + h) / 2 for l, h in zip(lo, hi))
+        size = tuple(b - a for a, b in zip(lo, hi))
+        centre = tuple((a + b) / 2 for a, b in zip(lo, hi))
         quat = _IDENTITY
     else:
         needs = "size and position, or min and max"

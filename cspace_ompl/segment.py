@@ -464,7 +464,7 @@ class _Pieces(NamedTuple):
     evaluated: int
 
     @classmethod
-    def whole(cls, D_starts: np.ndarray, D_ends: np.ndarray | None = None) -> "_Pieces":
+    def whole(cls, D_starts: np.ndarray, D_ends: np.ndarray | None = None) -> _Pieces:
         """The piece [0, 1] of each segment, from the lower bounds at its start and end (s, P)
         each; with one argument (2, P): one segment, its start and end."""
         if D_ends is None:
@@ -473,7 +473,7 @@ class _Pieces(NamedTuple):
         k = np.arange(s)
         return cls(np.zeros(s), 1.0, D_starts, D_ends, 2 * k, 2 * k + 1, k, 2 * s)
 
-    def keep(self, mask: np.ndarray) -> "_Pieces":
+    def keep(self, mask: np.ndarray) -> _Pieces:
         """The pieces where ``mask`` (k,) is True."""
         return _Pieces(self.t0[mask], self.width, self.D0[mask], self.D1[mask], self.i0[mask],
                        self.i1[mask], self.seg[mask], self.evaluated)
@@ -492,7 +492,7 @@ class _Pieces(NamedTuple):
         """
         return np.asarray(span)[self.seg] * self.width < min_length
 
-    def halve(self, Dm: np.ndarray) -> "_Pieces":
+    def halve(self, Dm: np.ndarray) -> _Pieces:
         """Every piece replaced by its two halves [t0, tm] and [tm, t0 + width], in order, from
         the lower bounds Dm (k, P) at the midpoints tm = t0 + width / 2."""
         return self.split(1, Dm)
@@ -505,7 +505,7 @@ class _Pieces(NamedTuple):
         c = 2 ** levels
         return self.t0[:, None] + np.arange(1, c)[None, :] * (self.width / c)
 
-    def split(self, levels: int, Dm: np.ndarray) -> "_Pieces":
+    def split(self, levels: int, Dm: np.ndarray) -> _Pieces:
         """Every piece cut into 2^levels equal pieces (``levels`` bisection levels at once), in
         order, from the lower bounds Dm (k (2^levels - 1), P) at :meth:`split_points`, piece by
         piece. The partition of step 1 is preserved: each piece is replaced by pieces that
@@ -821,7 +821,7 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["MIN_LENGTH_FLOOR", "DiscreteResult", "DistanceCache", "check_min_length", "SegmentReason", "SegmentResult", "certify_segment",
-           "certify_segments", "check_ends",
+__all__ = ["MIN_LENGTH_FLOOR", "DiscreteResult", "DistanceCache", "check_min_length", "SegmentReason",
+           "SegmentResult", "certify_segment", "certify_segments", "check_ends",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
            "rounding_slack", "segment_points"]

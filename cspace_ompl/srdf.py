@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pinocchio as pin
+
 from .errors import ConfigError
 from .fields import read_text
-
-import pinocchio as pin  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import ListedColormap
@@ -37,8 +38,6 @@ from .maps.cells import Label
 from .maps.grid import UniformGrid
 from .maps.tree import CellTree
 from .robot import PRISMATIC
-
-import pinocchio as pin  # noqa: E402  (after our modules, as in robot.py)
 
 logger = logging.getLogger(__name__)
 
@@ -203,8 +202,10 @@ def plot_map(map, out_path: str | Path, dims: Sequence[int] = (0, 1), slice_at=N
         ax2.set_title(f"exact collision (sampled, {res[0]}x{res[1]} pixel centres)", fontsize=9)
         ax2.set_xlabel(joint_axis_label(robot, dims[0]))
         ax2.set_ylabel(joint_axis_label(robot, dims[1]))
-        ax2.legend(handles=[Patch(facecolor=EXACT_COLOURS[0], edgecolor="#777777", label="free at pixel centre"),
-                            Patch(facecolor=EXACT_COLOURS[1], edgecolor="#777777", label="collision at pixel centre")],
+        ax2.legend(handles=[Patch(facecolor=EXACT_COLOURS[0], edgecolor="#777777",
+                                  label="free at pixel centre"),
+                            Patch(facecolor=EXACT_COLOURS[1], edgecolor="#777777",
+                                  label="collision at pixel centre")],
                    loc="upper right", fontsize=7, framealpha=0.9)
     fig.suptitle(title or f"{robot.name}: {100 * vf.free:.1f}% free, {100 * vf.occupied:.1f}% occupied "
                           f"certified, {vf.queries} distance queries", fontsize=10)

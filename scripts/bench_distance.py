@@ -35,8 +35,8 @@ import platform
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import coal
 import fcl
@@ -198,7 +198,7 @@ def _seg_box(a: np.ndarray, b: np.ndarray, h: np.ndarray) -> float:
     """Segment-box distance by golden-section search (point-box distance is convex along it)."""
     lo, hi = 0.0, 1.0
     g = (math.sqrt(5) - 1) / 2
-    f = lambda s: _pt_box(a + s * (b - a), h)  # noqa: E731
+    f = lambda s: _pt_box(a + s * (b - a), h)
     for _ in range(200):
         m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
         if f(m1) < f(m2):
@@ -221,7 +221,7 @@ def accuracy(samples: int, seed: int) -> dict:
     sphere-cylinder penetration."""
     rng = np.random.default_rng(seed)
     unsigned, signed = fcl.DistanceRequest(), fcl.DistanceRequest(enable_signed_distance=True)
-    I = np.eye(3)
+    eye = np.eye(3)
     out: dict[str, dict[str, float]] = {}
     e_u, e_s = [], []
     for _ in range(samples):
@@ -229,7 +229,7 @@ def accuracy(samples: int, seed: int) -> dict:
         t = rng.uniform(-0.8, 0.8, 3)
         exact = float(np.linalg.norm(t)) - ra - rb
         a = fcl.CollisionObject(fcl.Sphere(ra), fcl.Transform())
-        b = fcl.CollisionObject(fcl.Sphere(rb), fcl.Transform(I, t))
+        b = fcl.CollisionObject(fcl.Sphere(rb), fcl.Transform(eye, t))
         if exact > 0:
             e_u.append(fcl.distance(a, b, unsigned, fcl.DistanceResult()) - exact)
         e_s.append(fcl.distance(a, b, signed, fcl.DistanceResult()) - exact)
@@ -260,7 +260,7 @@ def accuracy(samples: int, seed: int) -> dict:
         if exact >= 0:
             continue
         a = fcl.CollisionObject(fcl.Cylinder(R0, L), fcl.Transform())
-        b = fcl.CollisionObject(fcl.Sphere(rs), fcl.Transform(I, c))
+        b = fcl.CollisionObject(fcl.Sphere(rs), fcl.Transform(eye, c))
         e.append(fcl.distance(a, b, signed, fcl.DistanceResult()) - exact)
     out["sphere-cylinder, signed, penetrating"] = {"n": len(e), "max": max(e),
                                                    "min": min(e)}

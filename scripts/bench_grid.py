@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         cert = make_certifier(robot, scene, kind.split("-")[0], backend)
         if kind.endswith("-nolocal"):  # the link bound without local radii: the baseline
             cert = Certifier(cert.distance, cert.bound, local=False)
-        t_build, grid = best_time(lambda: UniformGrid.build(cert, N), args.repeat)
+        t_build, grid = best_time(lambda cert=cert: UniformGrid.build(cert, N), args.repeat)
         vf = grid.volume_fractions()
         # The certified free set is inside the true free set, so this ratio is at most 1
         # (up to Monte Carlo error).

@@ -134,9 +134,10 @@ def bench_mbm(args) -> dict:
                 runs[label].append({"problem": req.name, "seed": seed, "found": r.found,
                                     "time": r.planning_time, "queries": r.distance_queries,
                                     "certified": r.verification.certified})
-        print(f"  {req.name}: " + ", ".join(
-            f"{m[0]} {statistics.median(x['time'] for x in runs[m[0]] if x['problem'] == req.name) * 1e3:.0f} ms"
-            for m in modes), flush=True)
+        medians = {m[0]: statistics.median(x["time"] for x in runs[m[0]] if x["problem"] == req.name)
+                   for m in modes}
+        print(f"  {req.name}: " + ", ".join(f"{name} {t * 1e3:.0f} ms" for name, t in medians.items()),
+              flush=True)
     _set_mode(DEFAULTS[0], DEFAULTS[1])
     rows, out = [], {"invalid": invalid}
     for label, _, _ in modes:

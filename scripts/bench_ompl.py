@@ -86,7 +86,7 @@ def bench_isvalid(args) -> dict:
             super().__init__(si_)
             self.calls = 0
 
-        def isValid(self, state):  # noqa: N802
+        def isValid(self, state):
             self.calls += 1
             q = read(state)
             return q[0] > -10.0

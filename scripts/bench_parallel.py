@@ -118,7 +118,7 @@ def _build_rows(client, path: Path, method: str, workers: int, cold: bool,
         runs.append(("cold (cluster started)", Parallel(workers=workers)))
     rows = []
     for how, parallel in runs:
-        tw, par = _timed(lambda: build(parallel))
+        tw, par = _timed(lambda parallel=parallel: build(parallel))
         rows.append({"case": case, "how": how, "serial_s": t1, "parallel_s": tw,
                      "speedup": t1 / tw, "identical": _same(serial, par)})
     return rows

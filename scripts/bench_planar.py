@@ -74,7 +74,7 @@ def bench_case(label: str, robot_file: str, scene: Scene, sizes: list[int], n_ba
     rows = []
     for m in sizes:
         Q = q_max[:m]
-        dt = best_time(lambda: be.pair_distances_batch(Q), repeat)
+        dt = best_time(lambda Q=Q: be.pair_distances_batch(Q), repeat)
         rows.append({"m": m, "seconds": dt, "configs_per_s": m / dt})
     Qb = q_max[:n_baseline]
     dt_base = best_time(lambda: [be.pair_distances_scalar(q) for q in Qb], 1)

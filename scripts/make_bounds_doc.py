@@ -104,7 +104,7 @@ _ROLE = re.compile(r":(?:func|meth|class|data|attr|mod):`~?([^`]+)`")
 def _resolve(spec: str) -> tuple[object, str, str]:
     """(object, file, display name) for ``module`` or ``module:qualified.name``."""
     module_name, _, qualname = spec.partition(":")
-    obj = module = importlib.import_module(module_name)
+    obj = importlib.import_module(module_name)
     for part in filter(None, qualname.split(".")):
         obj = getattr(obj, part)
     path = module_name.replace(".", "/") + ".py"

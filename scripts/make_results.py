@@ -107,8 +107,8 @@ def completeness_section(csv_path: Path, csv_rel: str, png_rel: str, log_rel: st
               if r["approx"] == approx and r["bound"] == bound and pred(r)]
         return min(xs) if xs else None
 
-    full = lambda r: r["found"] == r["trials"]  # noqa: E731
-    conn = lambda r: truthy(r["free_connected"])  # noqa: E731
+    full = lambda r: r["found"] == r["trials"]
+    conn = lambda r: truthy(r["free_connected"])
     lines = [f"## Completeness against resolution: `{problem}`", ""]
     lines += [f"Command ({seconds:.0f} s):", "", "```bash", command, "```", ""]
     if not math_isnan(n_star):
@@ -319,8 +319,8 @@ def main(argv: list[str] | None = None) -> int:
     def from_docs(p: Path) -> str:
         return os.path.relpath(p, doc_dir)
 
-    c_text, c_readme = completeness_section(c_csv, from_docs(c_csv), from_docs(c_png), from_docs(c_log), shown_c,
-                                            sec_c)
+    c_text, c_readme = completeness_section(c_csv, from_docs(c_csv), from_docs(c_png), from_docs(c_log),
+                                            shown_c, sec_c)
     sections = [c_text]
     readme_parts = [c_readme]
     mbm_abs = (ROOT / mbm_dir) if not mbm_dir.is_absolute() else mbm_dir
@@ -334,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
                               str(a.mbm_limit), "--time", f"{a.mbm_time:g}", "--seed", "0",
                               "--out", rel(m_csv), "--plot", rel(m_png), "--ompl-log", rel(m_log))
         _, sec_m = run(argv_m, shown_m)
-        m_text, m_readme = mbm_section(m_csv, from_docs(m_csv), from_docs(m_png), from_docs(m_log), shown_m, sec_m)
+        m_text, m_readme = mbm_section(m_csv, from_docs(m_csv), from_docs(m_png), from_docs(m_log),
+                                       shown_m, sec_m)
         sections.append(m_text)
         readme_parts.append(m_readme)
     total = time.perf_counter() - t_start

@@ -24,14 +24,28 @@ from __future__ import annotations
 
 from ..versions import library_versions
 from .columns import COMPLETENESS_COLUMNS, COMPLETENESS_DOC, MBM_COLUMNS, MBM_DOC
-from .commands import (CompletenessOptions, MbmOptions, Outputs, completeness_command,
-                       mbm_command, run_completeness, run_mbm)
+from .commands import (
+                       CompletenessOptions,
+                       MbmOptions,
+                       Outputs,
+                       completeness_command,
+                       mbm_command,
+                       run_completeness,
+                       run_mbm,
+)
 from .completeness import COMPLETENESS_TABLE_HEADER, completeness_sweep, completeness_table_rows
-from .mbm import (BASELINE, BASELINE_MOTION, MBM_TABLE_HEADER, mbm_summary, mbm_sweep,
-                  validate_endpoints)
-from .ompl_log import (OMPL_STATUS, STATUS_EXACT, STATUS_INVALID_GOAL, STATUS_INVALID_START,
-                       STATUS_TIMEOUT, LogPlanner, ompl_log_text, ompl_log_to_database,
-                       write_ompl_log)
+from .mbm import BASELINE, BASELINE_MOTION, MBM_TABLE_HEADER, mbm_summary, mbm_sweep, validate_endpoints
+from .ompl_log import (
+                       OMPL_STATUS,
+                       STATUS_EXACT,
+                       STATUS_INVALID_GOAL,
+                       STATUS_INVALID_START,
+                       STATUS_TIMEOUT,
+                       LogPlanner,
+                       ompl_log_text,
+                       ompl_log_to_database,
+                       write_ompl_log,
+)
 from .plots import PREDICTION_LABEL, plot_completeness, plot_mbm
 from .prediction import ClearancePrediction, clearance_prediction, grid_step
 from .provenance import command_line, cpu_model, machine_info, provenance

@@ -29,10 +29,13 @@ from ..planning import PLANNERS
 from ..problem import Problem
 from ..problem_spec import ProblemSpec
 from .columns import COMPLETENESS_COLUMNS, MBM_COLUMNS
-from .completeness import (COMPLETENESS_TABLE_HEADER, completeness_log_planners,
-                           completeness_sweep, completeness_table_rows)
-from .mbm import (BASELINE, BASELINE_MOTION, MBM_TABLE_HEADER, mbm_log_planners, mbm_summary,
-                  mbm_sweep)
+from .completeness import (
+    COMPLETENESS_TABLE_HEADER,
+    completeness_log_planners,
+    completeness_sweep,
+    completeness_table_rows,
+)
+from .mbm import BASELINE, BASELINE_MOTION, MBM_TABLE_HEADER, mbm_log_planners, mbm_summary, mbm_sweep
 from .ompl_log import write_ompl_log
 from .plots import plot_completeness, plot_mbm
 from .prediction import ClearancePrediction, clearance_prediction

@@ -21,8 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, TextIO
 
-import numpy as np
-
 from ..errors import ConfigError
 from ..maps.build import build_map
 from ..maps.cells import VolumeFractions, make_certifier

@@ -43,10 +43,9 @@ that; tests/test_primitive.py compares with a long-double evaluation of the same
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ..robot import PRISMATIC, Robot
-
-import pinocchio as pin  # noqa: E402
 
 #: Error constant of :meth:`BatchKinematics.error_bound` [ulps per level of the chain, per metre]
 #: (module docstring: 48 per level derived, doubled).

@@ -43,6 +43,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 
 from ..robot import Robot
 from ..scene import CYLINDER, Scene
@@ -50,8 +51,6 @@ from .base import DistanceBackend
 from .shapes import allowed_pairs, check_fitted, coal_shape, obstacle_placement
 from .solids import INSIDE, ClosedMeshes
 from .tolerances import pair_bounds, pair_tolerances
-
-import pinocchio as pin  # noqa: E402
 
 #: GJK / EPA stopping tolerance handed to coal.
 GJK_TOLERANCE = 1e-9

@@ -105,7 +105,9 @@ import logging
 from dataclasses import dataclass
 from typing import Any
 
+import fcl
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ConfigError
 from ..octomap import encode_binary, voxels_to_leaves
@@ -115,9 +117,6 @@ from .base import DistanceBackend
 from .shapes import allowed_pairs, check_fitted, coal_shape, quat_to_matrix
 from .solids import ClosedMeshes
 from .tolerances import pair_bounds, pair_tolerances
-
-import fcl  # noqa: E402
-import pinocchio as pin  # noqa: E402
 
 log = logging.getLogger(__name__)
 

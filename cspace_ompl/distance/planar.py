@@ -368,6 +368,13 @@ def _scalar_point_box(px: float, py: float, hx: float, hy: float) -> float:
     return math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
 
 
+def _scalar_box_frame(o: PlanarObstacle, x: float, y: float) -> tuple[float, float]:
+    """The point (x, y) [m] in the frame of the box obstacle ``o`` (centre, then yaw)."""
+    c, s = math.cos(o.yaw), math.sin(o.yaw)
+    ox, oy = o.center
+    return c * (x - ox) + s * (y - oy), c * (y - oy) - s * (x - ox)
+
+
 def _scalar_point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
@@ -778,13 +785,7 @@ class PlanarBackend(DistanceBackend):
         for (ax, ay), (bx, by) in segs:
             for o in self.obstacles:
                 if o.kind == "box":
-                    c, s = math.cos(o.yaw), math.sin(o.yaw)
-                    ox, oy = o.center
-
-                    def frame(x: float, y: float) -> tuple[float, float]:
-                        return c * (x - ox) + s * (y - oy), c * (y - oy) - s * (x - ox)
-
-                    fa, fb = frame(ax, ay), frame(bx, by)
+                    fa, fb = _scalar_box_frame(o, ax, ay), _scalar_box_frame(o, bx, by)
                     sd = scalar_segment_box_sd(fa[0], fa[1], fb[0], fb[1], o.half[0], o.half[1])
                 else:
                     sd = _scalar_point_segment(o.center[0], o.center[1], ax, ay, bx, by) - o.half[0]

@@ -4,15 +4,14 @@ allowed-collision matrix, :mod:`cspace_ompl.attached`)."""
 
 from __future__ import annotations
 
+import coal
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ConfigError
 from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, MESH, OCTREE, SPHERE, Obstacle, Scene
 from .base import Pair
-
-import coal  # noqa: E402
-import pinocchio as pin  # noqa: E402
 
 #: Largest number of finest-resolution cells an octree obstacle may expand to for coal (coal's
 #: ``makeOctree`` takes points at the finest resolution; coarse occupied leaves are split).
@@ -25,7 +24,7 @@ def quat_to_matrix(quat: tuple[float, float, float, float]) -> np.ndarray:
     return np.array(pin.Quaternion(w, x, y, z).toRotationMatrix())
 
 
-def obstacle_placement(o: Obstacle) -> "pin.SE3":
+def obstacle_placement(o: Obstacle) -> pin.SE3:
     """World placement of an obstacle's local frame."""
     return pin.SE3(quat_to_matrix(o.quat), np.asarray(o.position, dtype=np.float64))
 

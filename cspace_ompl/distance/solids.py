@@ -176,8 +176,9 @@ def _triangles(o) -> np.ndarray:
         V = np.asarray(o.vertices, dtype=np.float64).reshape(-1, 3)
         F = np.asarray(o.triangles, dtype=np.int64).reshape(-1, 3)
         return V[F]
-    from ..meshes import load_mesh_file
     from pathlib import Path
+
+    from ..meshes import load_mesh_file
 
     V, F = load_mesh_file("<scene>", o.name, Path(o.mesh_file), tuple(o.size))
     return V[F]

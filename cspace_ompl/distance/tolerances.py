@@ -41,13 +41,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ConfigError
 from ..robot import PRISMATIC, Robot
 from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, OCTREE, SPHERE, Obstacle, Scene
 from .base import Pair
-
-import pinocchio as pin  # noqa: E402
 
 #: Rounding allowance [m per m of magnitude]: 2^-40 = 4096 eps (module docstring).
 ROUNDING = 2.0 ** -40

@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -52,20 +52,20 @@ class MapIdentity:
     tolerance: float | None = None
 
     @classmethod
-    def of(cls, certifier: Certifier) -> "MapIdentity":
+    def of(cls, certifier: Certifier) -> MapIdentity:
         """The identity of the maps a certifier certifies."""
         robot, dist = certifier.robot, certifier.distance
         return cls(robot.name, robot.content_hash(), dist.scene.content_hash(),
                    tuple(robot.joint_names), certifier.bound.kind, dist.name, float(certifier.tol))
 
     @classmethod
-    def for_problem(cls, robot, scene) -> "MapIdentity":
+    def for_problem(cls, robot, scene) -> MapIdentity:
         """The identity a map must have to be used for this robot and scene (any bound, any
         tolerance)."""
         return cls(robot.name, robot.content_hash(), scene.content_hash(), tuple(robot.joint_names))
 
     @classmethod
-    def from_provenance(cls, prov: Mapping[str, Any]) -> "MapIdentity":
+    def from_provenance(cls, prov: Mapping[str, Any]) -> MapIdentity:
         """The identity recorded in a map file's provenance (:func:`~.io.provenance_for`)."""
         joints = prov.get("joints")
         return cls(_str(prov.get("robot")), _str(prov.get("robot_hash")),
@@ -74,7 +74,7 @@ class MapIdentity:
                    _str(prov.get("bound")), _str(prov.get("backend")), None)
 
     @classmethod
-    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> "MapIdentity":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> MapIdentity:
         """The identity stored in a map's arrays (:meth:`to_arrays`; absent fields are None)."""
         def get(key: str) -> str | None:
             return str(arrays[key]) if key in arrays else None
@@ -188,11 +188,11 @@ class CertifiedMap(ABC):
 
     @classmethod
     @abstractmethod
-    def from_params(cls, certifier: Certifier, params: Mapping[str, Any]) -> "CertifiedMap":
+    def from_params(cls, certifier: Certifier, params: Mapping[str, Any]) -> CertifiedMap:
         """An unbuilt map (no query spent) for :meth:`build_step`, from :meth:`build_params`."""
 
     @classmethod
-    def lazy(cls, certifier: Certifier, **options: Any) -> "CertifiedMap":
+    def lazy(cls, certifier: Certifier, **options: Any) -> CertifiedMap:
         """An empty map that refines where it is asked (only kinds that can)."""
         raise MapFileError(f"a {cls.kind} map cannot be built lazily")
 
@@ -285,7 +285,7 @@ class CertifiedMap(ABC):
 
     @classmethod
     @abstractmethod
-    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier) -> "CertifiedMap":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier) -> CertifiedMap:
         """Rebuild a map from :meth:`to_arrays` output; ``certifier`` continues its build.
 
         Raises:

@@ -18,7 +18,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TextIO
 
 from ..errors import ConfigError, MapMismatch
 from ..parallel import SERIAL, Parallel, dask_client

@@ -17,8 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, LocalRadii, certified_margin,
-                      classify_cells)
+from ..bounds import FREE, OCCUPIED, UNKNOWN, DisplacementBound, LocalRadii, certified_margin, classify_cells
 from ..distance import ExactDistance
 from ..distance.witness import WitnessDepth
 

@@ -22,10 +22,11 @@ coeff[p] @ |dq| <= rho_p * dist(q', c), and
 certifies the open ball {q' : dist(q', c) < r_free} FREE when every D_p > tol_p: for q' in it and
 every pair, coeff[p] @ |dq| < rho_p r_free <= D_p - tol_p, so the true distance at q' is at least
 (D_p - tol_p) - coeff[p] @ |dq| > 0 (tol_p: the pair's error bound, d_p >= D_p - tol_p for the
-solids, bounds.py item 5; 1-Lipschitz argument of bounds.py item 3). rho_p makes the ball larger than the plain r = min_p (D_p - tol) (which is the rho_p = 1
-case) whenever the closest pair does not involve the joint of largest weight; the tighter region
-would be the intersection over pairs of {coeff[p] @ |dq| < D_p - tol}, a polytope: the covering
-keeps a ball because its membership test, nearest-neighbour index and segment walk stay simple.
+solids, bounds.py item 5; 1-Lipschitz argument of bounds.py item 3). rho_p makes the ball larger
+than the plain r = min_p (D_p - tol) (which is the rho_p = 1 case) whenever the closest pair does
+not involve the joint of largest weight; the tighter region would be the intersection over pairs of
+{coeff[p] @ |dq| < D_p - tol}, a polytope: the covering keeps a ball because its membership test,
+nearest-neighbour index and segment walk stay simple.
 For the global bound r_free = min_p (D_p - tol) in the metric L |dq|_2.
 
 Local FREE balls (``link`` bound, the certifier's local radii: bounds.py item 4,
@@ -56,17 +57,17 @@ occupancy.
 Radii are capped at twice the box diameter in the metric (a ball that large already holds the
 whole box), which keeps the index finite; capping only shrinks a region, so it is sound.
 
-Index. Balls live in flat arrays (centre, radius, weights, index radius, label, margin). Membership of q in some ball of
-one label is answered exactly with a cKDTree on *lifted* points: ball i becomes the point
-(s * c_i, R - r_i) in n + 1 dimensions (s = w for L1, s = L for L2; R = the largest radius), and
-the query point is (s * q, 0) (r_i the index radius). In L1 the lifted distance is dist(q, c_i) + R - r_i, below R iff
-dist(q, c_i) < r_i, so the nearest lifted point is the ball with the largest slack r_i - dist and
-a radius-R ball query returns exactly the balls that contain q; in L2 the lifted coordinate
-sqrt(R^2 - r_i^2) gives the same equivalence with squares. Continuous joints use the cKDTree's
-periodic box (period 2 pi w_j), which measures the angular difference. Every candidate is then
-re-checked with the exact metric of its ball, so the index only proposes. Balls added one at a time (lazy
-use) wait in an unindexed tail, checked by brute force, until it exceeds max(256, 10 % of the
-indexed balls); then the trees are rebuilt.
+Index. Balls live in flat arrays (centre, radius, weights, index radius, label, margin).
+Membership of q in some ball of one label is answered exactly with a cKDTree on *lifted* points:
+ball i becomes the point (s * c_i, R - r_i) in n + 1 dimensions (s = w for L1, s = L for L2; R =
+the largest radius), and the query point is (s * q, 0) (r_i the index radius). In L1 the lifted
+distance is dist(q, c_i) + R - r_i, below R iff dist(q, c_i) < r_i, so the nearest lifted point is
+the ball with the largest slack r_i - dist and a radius-R ball query returns exactly the balls that
+contain q; in L2 the lifted coordinate sqrt(R^2 - r_i^2) gives the same equivalence with squares.
+Continuous joints use the cKDTree's periodic box (period 2 pi w_j), which measures the angular
+difference. Every candidate is then re-checked with the exact metric of its ball, so the index only
+proposes. Balls added one at a time (lazy use) wait in an unindexed tail, checked by brute force,
+until it exceeds max(256, 10 % of the indexed balls); then the trees are rebuilt.
 
 Volume. The union of balls has no closed form: :meth:`SampleCovering.volume_estimate` is a Monte
 Carlo estimate with its standard error, while each individual label is exact.
@@ -89,7 +90,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ConfigError, MapFileError, MapMismatch
-from ..robot import WRAP_LIMIT
 from ._geometry import CLIP_SLACK, TWO_PI, clip_to_box, segment_pieces
 from .base import CertifiedMap, MapIdentity, check_identity, require
 from .cells import Certifier, Label, VolumeFractions
@@ -204,7 +204,7 @@ class SampleCovering(CertifiedMap):
     @classmethod
     def start(cls, certifier: Certifier, *, samples: int = 4096, sequence: str = "halton",
               seed: int = 0, skip_covered: bool = True, round_size: int = 256,
-              budget: int | None = None) -> "SampleCovering":
+              budget: int | None = None) -> SampleCovering:
         """A covering ready to be built with :meth:`build_step` (no query spent yet).
 
         Args:
@@ -222,7 +222,7 @@ class SampleCovering(CertifiedMap):
                    skip_covered=skip_covered, round_size=round_size, budget=budget, lazy=False)
 
     @classmethod
-    def lazy(cls, certifier: Certifier, **options) -> "SampleCovering":
+    def lazy(cls, certifier: Certifier, **options) -> SampleCovering:
         """An empty covering that grows by :meth:`query_or_add` (and by lookups).
 
         Ball radii come from the distances: options such as ``r_min`` do not apply and are
@@ -238,7 +238,7 @@ class SampleCovering(CertifiedMap):
         return {"samples": samples, "sequence": "halton", "seed": int(seed), "budget": budget}
 
     @classmethod
-    def from_params(cls, certifier: Certifier, params) -> "SampleCovering":
+    def from_params(cls, certifier: Certifier, params) -> SampleCovering:
         return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
 
     def describe_resolution(self) -> str:
@@ -263,7 +263,8 @@ class SampleCovering(CertifiedMap):
         self.budget = budget
         if round_size < 1:
             raise ConfigError("<argument>", "round_size", "must be >= 1")
-        self.sequence, self.seed, self.skip_covered, self.round_size = sequence, seed, skip_covered, round_size
+        self.sequence, self.seed = sequence, seed
+        self.skip_covered, self.round_size = skip_covered, round_size
         self.refining = bool(lazy)
         self.segment_query_limit = 256
         self.lazy_witnesses = False
@@ -661,8 +662,8 @@ class SampleCovering(CertifiedMap):
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, ...]:
         """(radius, label, margin, local weights, index radius) of the balls certified at
-        samples X (m, n): one distance query each, nothing stored (:meth:`add_candidates` stores them; a parallel build's
-        workers evaluate rounds of candidates this way)."""
+        samples X (m, n): one distance query each, nothing stored (:meth:`add_candidates` stores
+        them; a parallel build's workers evaluate rounds of candidates this way)."""
         X = np.asarray(X, dtype=np.float64).reshape(-1, self.n)
         return self._certify(X, self.certifier.distance.pair_distances_batch(X))
 
@@ -686,7 +687,7 @@ class SampleCovering(CertifiedMap):
             return self._N, self._N
         return self._N, self.budget
 
-    def build(self, step: int = 4096) -> "SampleCovering":
+    def build(self, step: int = 4096) -> SampleCovering:
         """Run :meth:`build_step` until complete (convenience); returns self."""
         while not self.build_step(step):
             pass
@@ -1075,7 +1076,7 @@ class SampleCovering(CertifiedMap):
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> "SampleCovering":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> SampleCovering:
         """Rebuild a covering (and its pending candidates) from :meth:`to_arrays` output.
 
         Raises:

@@ -151,7 +151,7 @@ class UniformGrid(CertifiedMap):
     # ------------------------------------------------------------------ construction
     @classmethod
     def start(cls, certifier: Certifier, resolution: int | Sequence[int] | None = None,
-              batch: int = DEFAULT_BATCH) -> "UniformGrid":
+              batch: int = DEFAULT_BATCH) -> UniformGrid:
         """An empty grid (every cell UNKNOWN) ready for :meth:`build_step`.
 
         Args:
@@ -195,7 +195,7 @@ class UniformGrid(CertifiedMap):
 
     @classmethod
     def certifying(cls, certifier: Certifier, resolution: Sequence[int],
-                   inflation: float = INFLATION) -> "UniformGrid":
+                   inflation: float = INFLATION) -> UniformGrid:
         """A grid of these cells that stores none of them: it only serves :meth:`certify_cells`
         (a worker of a parallel build, which sends its blocks back to the grid being built)."""
         robot = certifier.robot
@@ -214,12 +214,12 @@ class UniformGrid(CertifiedMap):
         return {"resolution": [int(x) for x in res]}
 
     @classmethod
-    def from_params(cls, certifier: Certifier, params) -> "UniformGrid":
+    def from_params(cls, certifier: Certifier, params) -> UniformGrid:
         return cls.start(certifier, resolution=params["resolution"])
 
     @classmethod
     def build(cls, certifier: Certifier, resolution: int | Sequence[int] | None = None,
-              batch: int = DEFAULT_BATCH) -> "UniformGrid":
+              batch: int = DEFAULT_BATCH) -> UniformGrid:
         """Start and finish a grid in one call."""
         grid = cls.start(certifier, resolution, batch)
         while not grid.build_step(1 << 30):
@@ -439,13 +439,13 @@ class UniformGrid(CertifiedMap):
     def _compile_scalar(self, item: str = ""):
         """Build the unrolled scalar lookup (see :meth:`label_of`, :meth:`point_lookup`).
 
-        Per joint: the value ``q[j]`` + ``item`` as a Python float (a numpy float32 would otherwise make the
-        arithmetic float32, which misplaces q by up to ~1e-5 cells); continuous joints: outside
-        +-WRAP_LIMIT (or NaN) -> UNKNOWN, then wrap; ``t = (x - a) / h``; outside
-        [-NEAR, N + NEAR] (or NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the general lookup with the
-        boundary rule. Otherwise ``0 <= k < N`` holds (t in [N, N + NEAR] or [-NEAR, 0) is within
-        NEAR of a face), so no clamping is needed. The source contains only names; every value is
-        passed as a default argument, never formatted into the text.
+        Per joint: the value ``q[j]`` + ``item`` as a Python float (a numpy float32 would otherwise
+        make the arithmetic float32, which misplaces q by up to ~1e-5 cells); continuous joints:
+        outside +-WRAP_LIMIT (or NaN) -> UNKNOWN, then wrap; ``t = (x - a) / h``; outside
+        [-NEAR, N + NEAR] (or NaN) -> UNKNOWN; ``k = floor(t)``; within NEAR of a face -> the
+        general lookup with the boundary rule. Otherwise ``0 <= k < N`` holds (t in [N, N + NEAR]
+        or [-NEAR, 0) is within NEAR of a face), so no clamping is needed. The source contains only
+        names; every value is passed as a default argument, never formatted into the text.
         """
         env: dict[str, object] = {"_lab": memoryview(self.labels_flat), "_slow": self._slow_label,
                                   "_floor": math.floor, "_near": self.near,
@@ -475,7 +475,7 @@ class UniformGrid(CertifiedMap):
         args = ", ".join(f"{k}={k}" for k in env)
         src = f"def label_of(q, {args}):\n" + "\n".join(body) + f"\n    return _lab[{index}]\n"
         scope = dict(env)
-        exec(compile(src, f"<UniformGrid.label_of n={self.n}>", "exec"), scope)  # noqa: S102
+        exec(compile(src, f"<UniformGrid.label_of n={self.n}>", "exec"), scope)
         return scope["label_of"]
 
     def is_free_inner(self, q) -> bool:
@@ -788,7 +788,7 @@ class UniformGrid(CertifiedMap):
         }
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier | None) -> "UniformGrid":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier | None) -> UniformGrid:
         """Rebuild a grid from :meth:`to_arrays`; ``certifier`` continues an unfinished build."""
         required = ("resolution", "lower", "upper", "bound_kind", "labels", "margins", "next_cell")
         missing = [k for k in required if k not in arrays]

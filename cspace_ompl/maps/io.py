@@ -99,7 +99,7 @@ def provenance_for(robot, scene, method: str, params: dict, bound: str,
         "method": method,
         "params": _jsonable(params),
         "versions": library_versions(),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "complete": True,
     }
 

@@ -91,7 +91,7 @@ class Certification:
     backend: str
 
     @classmethod
-    def of(cls, cert: Certifier) -> "Certification":
+    def of(cls, cert: Certifier) -> Certification:
         return cls(cert.robot.content_hash(), cert.distance.scene.content_hash(),
                    cert.bound.kind, cert.distance.name)
 
@@ -119,7 +119,7 @@ class CellTask:
     inflation: float
 
     @classmethod
-    def of(cls, grid: UniformGrid) -> "CellTask":
+    def of(cls, grid: UniformGrid) -> CellTask:
         return cls(Certification.of(grid.certifier), tuple(int(v) for v in grid.resolution),
                    float(grid.inflation))
 

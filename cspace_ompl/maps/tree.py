@@ -136,7 +136,7 @@ class CellTree(CertifiedMap):
     @classmethod
     def start(cls, certifier: Certifier, *, r_min: float = 0.01,
               initial_resolution: int | Sequence[int] = 2, split: str = "binary",
-              budget: int | None = None, order: str = "promise") -> "CellTree":
+              budget: int | None = None, order: str = "promise") -> CellTree:
         """A tree ready to be built with :meth:`build_step` (no query spent yet).
 
         Args:
@@ -153,7 +153,7 @@ class CellTree(CertifiedMap):
 
     @classmethod
     def lazy(cls, certifier: Certifier, *, r_min: float | None = None,
-             initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> "CellTree":
+             initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> CellTree:
         """A tree that does no work up front: lookups and segment walks refine it on demand.
 
         ``r_min`` [m]: None keeps the default 0.01.
@@ -170,7 +170,7 @@ class CellTree(CertifiedMap):
                 "order": "promise"}
 
     @classmethod
-    def from_params(cls, certifier: Certifier, params) -> "CellTree":
+    def from_params(cls, certifier: Certifier, params) -> CellTree:
         return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
 
     def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy, order) -> None:
@@ -188,7 +188,8 @@ class CellTree(CertifiedMap):
         if split not in SPLITS:
             raise ConfigError("<argument>", "split", f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
         if split == "full" and n > 3:
-            raise ConfigError("<argument>", "split", f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
+            raise ConfigError("<argument>", "split",
+                              f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
         if order not in ORDERS:
             raise ConfigError("<argument>", "order", f"unknown order {order!r}; valid: {', '.join(ORDERS)}")
         self.order = order
@@ -452,7 +453,7 @@ class CellTree(CertifiedMap):
         rest = int((~self._cert[:self._n_roots]).sum()) + self._m * self._pending()
         return self._queries, self._queries + rest
 
-    def build(self, step: int = 4096) -> "CellTree":
+    def build(self, step: int = 4096) -> CellTree:
         """Run :meth:`build_step` until complete (convenience); returns self."""
         step = max(step, self._m)
         while not self.build_step(step):
@@ -786,7 +787,7 @@ class CellTree(CertifiedMap):
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> "CellTree":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> CellTree:
         """Rebuild a tree (and its pending work) from :meth:`to_arrays` output.
 
         Raises:

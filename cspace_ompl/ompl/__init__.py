@@ -26,8 +26,15 @@ from ..distance import ExactDistance
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..maps.selection import MapOptions, check_map_matches, select_map
-from .motion import (MOTIONS, CertifiedMotionValidator, DiscreteMotionValidator,
-                     LazyMotionValidator, MapWalkValidator, make_validator, resolve_motion)
+from .motion import (
+    MOTIONS,
+    CertifiedMotionValidator,
+    DiscreteMotionValidator,
+    LazyMotionValidator,
+    MapWalkValidator,
+    make_validator,
+    resolve_motion,
+)
 from .spaces import make_converters, make_space, space_converters, space_layout
 from .validity import APPROXIMATIONS, ExactChecker, InnerChecker, OuterChecker, make_checker
 

@@ -33,8 +33,7 @@ from ..distance import ExactDistance
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..robot import Robot
-from ..segment import (DistanceCache, SegmentResult, certify_segment, discrete_steps,
-                       ompl_max_extent)
+from ..segment import DistanceCache, SegmentResult, certify_segment, discrete_steps, ompl_max_extent
 from .spaces import space_converters
 
 Reader = Callable[[Any], list[float]]
@@ -71,7 +70,7 @@ class _Validator(ob.MotionValidator):
     it would keep the planner running; ``plan`` sets the deadline to its time limit.
     """
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
         self._read = read if read is not None else space_converters(si.getStateSpace())[0]
@@ -84,7 +83,7 @@ class _Validator(ob.MotionValidator):
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:  # pragma: no cover
         raise NotImplementedError
 
-    def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL override)
+    def checkMotion(self, s1, s2) -> bool:  # OMPL override
         if self.deadline is not None and time.monotonic() >= self.deadline:
             self.expired += 1
             return False
@@ -114,7 +113,7 @@ class CertifiedMotionValidator(_Validator):
             keep every waypoint inside the inner approximation.
     """
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance,
                  bound: DisplacementBound, *, approx: str = "inner",
                  cmap: CertifiedMap | None = None, min_length: float = 1e-4,
                  cache_size: int = 4096,
@@ -166,7 +165,7 @@ class MapWalkValidator(_Validator):
             OCCUPIED cell).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", cmap: CertifiedMap, *, approx: str = "inner",
+    def __init__(self, si: ob.SpaceInformation, cmap: CertifiedMap, *, approx: str = "inner",
                  read: Reader | None = None) -> None:
         super().__init__(si, cmap.robot, read)
         if approx not in ("inner", "outer"):
@@ -195,7 +194,7 @@ class DiscreteMotionValidator(_Validator):
             ``si.isValid`` on an interpolated OMPL state (whatever checker is installed).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, *,
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, *,
                  resolution: float | None = None, fraction: float | None = 0.01,
                  state_valid: Callable[[Sequence[float]], bool] | None = None,
                  read: Reader | None = None, write: Writer | None = None) -> None:
@@ -254,7 +253,7 @@ class LazyMotionValidator(_Validator):
             own metric (OMPL's default 0.01).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance, *,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance, *,
                  fraction: float = 0.01, read: Reader | None = None) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
@@ -296,7 +295,7 @@ class LazyMotionValidator(_Validator):
         return not bool(self.distance.collision_filter_batch(Q, stop_at_first=True).any())
 
 
-def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
+def make_validator(si: ob.SpaceInformation, approx: str, motion: str | float,
                    read: Reader, write: Writer, *, distance: ExactDistance,
                    bound: DisplacementBound, cmap: CertifiedMap | None = None,
                    state_valid: Callable[[Sequence[float]], bool] | None = None,

@@ -25,7 +25,7 @@ from ompl import base as ob
 from ..robot import Robot
 
 
-def make_space(robot: Robot) -> "ob.StateSpace":
+def make_space(robot: Robot) -> ob.StateSpace:
     """The OMPL state space of the robot's planning joints (bounds = joint limits).
 
     Returns:
@@ -65,7 +65,7 @@ def state_layout(robot: Robot) -> tuple[bool, ...]:
     return tuple(bool(w) for w in robot.wraps)
 
 
-def space_layout(space: "ob.StateSpace") -> tuple[bool, ...]:
+def space_layout(space: ob.StateSpace) -> tuple[bool, ...]:
     """The layout of any OMPL space of the kinds :func:`make_space` builds, read off the space:
     ``()`` for a ``RealVectorStateSpace``, else per component True for SO2 (its state has a
     ``value``), False for a one-dimensional real vector."""
@@ -84,7 +84,7 @@ def make_converters(robot: Robot) -> tuple[Reader, Writer]:
     return layout_converters(state_layout(robot), robot.n)
 
 
-def space_converters(space: "ob.StateSpace") -> tuple[Reader, Writer]:
+def space_converters(space: ob.StateSpace) -> tuple[Reader, Writer]:
     """Fast ``(state_to_list, list_to_state)`` for states of ``space`` (a user's own space of the
     layouts :func:`make_space` builds)."""
     return layout_converters(space_layout(space), space.getDimension())

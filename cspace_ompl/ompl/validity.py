@@ -47,7 +47,7 @@ class _Checker(ob.StateValidityChecker):
     #: The certified map the checker reads (None for the exact checker).
     map: CertifiedMap | None = None
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
         self._read = read if read is not None else space_converters(si.getStateSpace())[0]
@@ -59,7 +59,7 @@ class _Checker(ob.StateValidityChecker):
     def clearance_q(self, q: Sequence[float]) -> float:  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def isValid(self, state) -> bool:  # noqa: N802 (OMPL override)
+    def isValid(self, state) -> bool:  # OMPL override
         self.calls += 1
         return self.valid_q(self._read(state))
 
@@ -76,7 +76,7 @@ class ExactChecker(_Checker):
 
     mode = "exact"
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance,
                  read: Reader | None = None, fast: bool = False) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
@@ -102,7 +102,7 @@ class _MapChecker(_Checker):
 
     refine = False
 
-    def __init__(self, si: "ob.SpaceInformation", cmap: CertifiedMap,
+    def __init__(self, si: ob.SpaceInformation, cmap: CertifiedMap,
                  read: Reader | None = None) -> None:
         super().__init__(si, cmap.robot, read)
         self.map = cmap
@@ -130,7 +130,7 @@ class InnerChecker(_MapChecker):
     def valid_q(self, q: Sequence[float]) -> bool:
         return self._lookup(q) == _FREE
 
-    def isValid(self, state) -> bool:  # noqa: N802
+    def isValid(self, state) -> bool:
         self.calls += 1
         return self._state_lookup(state) == _FREE
 
@@ -143,12 +143,12 @@ class OuterChecker(_MapChecker):
     def valid_q(self, q: Sequence[float]) -> bool:
         return self._lookup(q) != _OCCUPIED
 
-    def isValid(self, state) -> bool:  # noqa: N802
+    def isValid(self, state) -> bool:
         self.calls += 1
         return self._state_lookup(state) != _OCCUPIED
 
 
-def make_checker(si: "ob.SpaceInformation", approx: str, *,
+def make_checker(si: ob.SpaceInformation, approx: str, *,
                  distance: ExactDistance | None = None, cmap: CertifiedMap | None = None,
                  read: Reader | None = None, fast: bool = False) -> _Checker:
     """The checker of one approximation (``"inner"``, ``"outer"`` or ``"exact"``).
