@@ -22,7 +22,7 @@ import contextlib
 import logging
 import os
 import socket
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlsplit
@@ -132,10 +132,11 @@ def _probe(address: str, timeout: float) -> None:
         port = parsed.port or 8786
         with socket.create_connection((parsed.hostname, port), timeout=timeout):
             pass
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: a port that is not a number
+        why = getattr(exc, "strerror", None) or exc
         raise SchedulerUnreachable(
             f"Dask scheduler {address}",
-            f"cannot connect ({exc.strerror or exc}); start one with 'dask scheduler' and "
+            f"cannot connect ({why}); start one with 'dask scheduler' and "
             "workers with 'dask worker ADDRESS'") from exc
 
 
@@ -239,7 +240,7 @@ def submit(client, fn: Callable[..., Any], *args: Any):
     return client.submit(worker_call, fn, *args, pure=False)
 
 
-def completed(client, futures: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+def completed(client, futures: Sequence[Any]) -> Generator[tuple[int, Any], None, None]:
     """``(index, result)`` of each future as it finishes. A task that raises stops the
     iteration with its error; on any exception (Ctrl-C included) the futures not yet finished
     are cancelled before it propagates."""
