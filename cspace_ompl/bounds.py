@@ -810,7 +810,8 @@ class DisplacementBound:
         return self.coeff.max(axis=0) if self.coeff.size else self.Rj
 
 
-def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.ndarray) -> np.ndarray:
+def classify_cells(D: np.ndarray, B: np.ndarray, tol: float | np.ndarray,
+                   depth_exact: np.ndarray) -> np.ndarray:
     """Item 3 (FREE, OCCUPIED): certified labels (m,) uint8 from centre distances D (m, P) and
     pair bounds B (m, P) over the cells' half-widths.
 
@@ -851,7 +852,7 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
     return labels
 
 
-def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
+def certified_margin(D: np.ndarray, B: np.ndarray, tol: float | np.ndarray) -> np.ndarray:
     """Certified clearance lower bound [m] over a cell: min over pairs of D - tol - B, (m,)
     (the FREE argument of :func:`classify_cells`: every configuration of the cell keeps at least
     that distance to everything)."""
@@ -863,7 +864,7 @@ def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
 def segment_ends_clear(Da: np.ndarray, Db: np.ndarray, tol: float) -> np.ndarray:
     """(m,) True where every pair has Da > tol and Db > tol: both ends of a segment resolved as
     free by the backend, the first condition of :func:`certify_segment_pairs`."""
-    return ((Da > tol) & (Db > tol)).all(axis=-1)
+    return np.asarray(((Da > tol) & (Db > tol)).all(axis=-1))
 
 
 def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:

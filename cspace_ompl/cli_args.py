@@ -118,7 +118,7 @@ def joint_pair(text: str) -> tuple[int, int]:
     if len(dims) != 2 or dims[0] == dims[1] or min(dims) < 0:
         raise argparse.ArgumentTypeError(
             f"expected two different joint indices >= 0 separated by a comma (0,1), got {text!r}")
-    return dims  # type: ignore[return-value]
+    return dims
 
 
 def discrete_or_step(text: str) -> str | float:

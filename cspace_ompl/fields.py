@@ -65,6 +65,7 @@ def decode_text(src: str, data: bytes) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
+# The base is chosen at run time (the C loader where PyYAML was built with it): mypy cannot see it.
 class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
     """PyYAML's safe loader, refusing a mapping key given twice (PyYAML keeps the last one)."""
 

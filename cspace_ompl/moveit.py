@@ -43,7 +43,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -76,6 +76,7 @@ from .scene import (
     Obstacle,
     Pose,
     Scene,
+    Vec3,
     canonical,
     compose,
     finite,
@@ -261,8 +262,9 @@ def object_obstacles(src: str, o: ObjectRecord) -> list[Obstacle]:
 
 def _make(src: str, sh: ShapeRecord, name: str, pos, q, group: str) -> Obstacle:
     if sh.kind == MESH and "file" in sh.extra:
+        scale = cast("Vec3", sh.size)  # _mesh reads the scale as three numbers
         return finite(src, sh.where, mesh_from_file(src, sh.where, name, sh.extra["file"],
-                                                    sh.size, pos, q, group))
+                                                    scale, pos, q, group))
     o = finite(src, sh.where, Obstacle(name, sh.kind, sh.size, pos, q, group=group, **sh.extra))
     warn_if_open(src, sh.where, o)
     return o
@@ -410,7 +412,8 @@ def _octomap(src: str, pre: str, msg: Any) -> Obstacle | None:
     pos, q = (IDENTITY_POSE if msg.get("origin") is None
               else pose_field(src, f"{pre}.origin", msg["origin"]))
     return finite(src, pre, Obstacle(OCTOMAP_NAME, OCTREE, (res,), pos, q,
-                                     voxels=tuple(tuple(float(c) for c in v) for v in voxels)))
+                                     voxels=tuple((float(x), float(y), float(z), float(e))
+                                                  for x, y, z, e in voxels)))
 
 
 def _octomap_bytes(src: str, pre: str, data: Any) -> bytes:

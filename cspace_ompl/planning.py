@@ -374,6 +374,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
                           planning_queries, VerifyResult(False, None, None, 0, "no path"), approx,
                           planner, int(seed), mhash, message, cmap)
 
+    assert raw is not None and path is not None  # found: _solve returned both
     if isinstance(validator, LazyMotionValidator):
         outcome = _certify_lazy_path(problem, request, raw, path, min_length,
                                      _time.monotonic() + max(0.0, time - planning_time), seed)
@@ -387,6 +388,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     if not verification.certified:
         if approx in ("inner", "exact") and motion in ("certified", "auto"):
             bad = verification.first_bad_segment
+            assert bad is not None  # a path that fails verification names its segment
             raise AssertionError(
                 f"soundness bug: a path planned in {approx} mode with certified motions failed "
                 f"exact verification at segment {bad} ({verification.reason}; collision at "

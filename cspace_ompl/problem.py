@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -86,7 +87,7 @@ class Problem:
 
 
 # ====================================================================== our format
-def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Problem:
+def load_problem(path: str | os.PathLike, *, robot: str | Robot | None = None) -> Problem:
     """Read a problem file, ours or a MotionBenchMaker request (detected from its keys).
 
     Args:
@@ -131,14 +132,15 @@ def load_problem(path: str | Path, *, robot: str | Robot | None = None) -> Probl
         clearance = positive(src, "clearance", clearance)
 
     rob: Robot | None = robot if isinstance(robot, Robot) else None
+    base_dir: Path | None = None
     if robot is not None:
-        spec, base_dir = str(robot), None
+        spec = str(robot)
     else:
-        spec = doc.get("robot")
-        if not isinstance(spec, str) or not spec:
+        named = doc.get("robot")
+        if not isinstance(named, str) or not named:
             raise ConfigError(src, "robot", "missing: an example-robot-data name (panda_collision, "
                                             "ur5, ...) or a robot YAML / URDF path")
-        base_dir = p.parent
+        spec, base_dir = named, p.parent
     try:
         if rob is None:
             rob = load_robot(spec, joints=joints, fixed=fixed, self_collision=self_collision,

@@ -114,6 +114,7 @@ def problem_files(path: str | os.PathLike, robot: str | None = None) -> list[Pat
     p = Path(path).resolve()
     doc = read_yaml(p)
     files = [p]
+    scene: Path | None
     if "start_state" in doc or "goal_constraints" in doc:
         scene = p.parent / f"scene{p.stem[len('request'):]}{p.suffix}"
         files += _scene_files(scene) if scene.is_file() else []

@@ -475,6 +475,7 @@ def _load_robot_yaml(path: Path, *, joints, fixed, self_collision, srdf=None, gr
     f = read_robot_yaml(path)
     src = str(path)
     if f.kind == "urdf":
+        assert f.urdf is not None  # read_robot_yaml sets it for this kind
         if srdf is None and f.srdf is not None:
             srdf = f.srdf
         if group is None and joints is None:
@@ -546,7 +547,8 @@ def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision,
                 if kind == PRISMATIC:
                     raise ConfigError(name, model.names[jid], "prismatic joint without finite limits")
                 lo, hi = -math.pi, math.pi
-        pjs.append(PlanningJoint(model.names[jid], jid, kind, lo, hi, iq, tuple(float(a) for a in axis)))
+        pjs.append(PlanningJoint(model.names[jid], jid, kind, lo, hi, iq,
+                                 (float(axis[0]), float(axis[1]), float(axis[2]))))
     # Fixed values ---------------------------------------------------------------------
     q_fixed = np.array(q0, dtype=np.float64)
     lo_all, hi_all = model.lowerPositionLimit, model.upperPositionLimit
@@ -560,12 +562,12 @@ def _finish(name, model, gm, planar, source_hash, joints, fixed, self_collision,
         jid = by_name[jn]
         if jid in planning_ids:
             continue  # a planning joint: its fixed value is irrelevant
-        kind = _KIND_BY_SHORTNAME.get(model.joints[jid].shortname())
+        fixed_kind = _KIND_BY_SHORTNAME.get(model.joints[jid].shortname())
         iq = model.idx_qs[jid]
         v = float(value)
-        if kind == CONTINUOUS:
+        if fixed_kind == CONTINUOUS:
             q_fixed[iq], q_fixed[iq + 1] = math.cos(v), math.sin(v)
-        elif kind is not None:
+        elif fixed_kind is not None:
             q_fixed[iq] = min(max(v, lo_all[iq]), hi_all[iq])
         else:
             raise ConfigError(name, "fixed", f"joint {jn!r} is not a one-DOF joint")

@@ -17,6 +17,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -387,7 +388,8 @@ def warn_if_open(src: str, field: str, o: Obstacle) -> None:
 def _caller_level() -> int:
     """``stacklevel`` that makes a warning point at the first frame outside cspace_ompl."""
     package = str(Path(__file__).resolve().parent)
-    level, frame = 1, sys._getframe(1)  # warn_if_open, the caller of warnings.warn
+    level = 1
+    frame: FrameType | None = sys._getframe(1)  # warn_if_open, the caller of warnings.warn
     while frame is not None and frame.f_code.co_filename.startswith(package):
         frame, level = frame.f_back, level + 1
     return level

@@ -137,6 +137,7 @@ def _text_shape(tok: _Tokens, pre: str) -> ShapeRecord:
     src = tok.src
     kind = tok.next("a shape type (box, sphere, cylinder, plane, mesh)")
     where = tok._at()
+    shape: tuple[str, tuple[float, ...], dict]
     if kind == "box":
         shape = (BOX, tuple(tok.positive("a box size") for _ in range(3)), {})
     elif kind == "sphere":

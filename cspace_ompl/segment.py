@@ -20,7 +20,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -180,8 +180,8 @@ def _cached_evaluation(source: LowerBoundSource, Q: np.ndarray,
             entries[i] = (ev.lower[k], bool(ev.collides[k]))
             if cache is not None:
                 cache.put(Q[i], ev.lower[k], bool(ev.collides[k]))
-    lower = np.stack([e[0] for e in entries])  # type: ignore[index]
-    collides = np.array([e[1] for e in entries], dtype=bool)  # type: ignore[index]
+    lower = np.stack([e[0] for e in entries])  # type: ignore[index]  # every entry is set now
+    collides = np.array([e[1] for e in entries], dtype=np.bool_)  # type: ignore[index]  # (same)
     return Evaluation(lower, collides), len(missing)
 
 
@@ -302,7 +302,7 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         else:
             live.append(i)
     if not live:
-        return results  # type: ignore[return-value]
+        return results  # type: ignore[return-value]  # every segment was refused: none is None
     live_arr = np.array(live)
     qa, qe = starts[live_arr], ends[live_arr]
     dq = robot.difference(qa, qe)
@@ -360,9 +360,10 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         pieces = pieces.split(levels, ev.lower)
         if hit_segs.size:
             pieces = pieces.keep(~np.isin(pieces.seg, hit_segs))
+    decided = cast("list[SegmentResult]", results)  # every segment is decided by now
     return [r if r.queries == queries[i] else
             SegmentResult(r.certified, r.collision_at, int(queries[i]), r.reason, r.t)
-            for i, r in enumerate(results)]  # type: ignore[union-attr]
+            for i, r in enumerate(decided)]
 
 
 def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
@@ -705,7 +706,7 @@ def _axis_distances_cached(local, Q: np.ndarray, cache: DistanceCache | None) ->
             rows[i] = A[k]
             if cache is not None:
                 cache.put_aux(Q[i], A[k])
-    return np.stack(rows)  # type: ignore[arg-type]
+    return np.stack(rows)  # type: ignore[arg-type]  # every row is set now
 
 
 def _interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -776,6 +777,7 @@ def discrete_steps(robot, qa: np.ndarray, qb: np.ndarray, resolution: float | No
         step = float(resolution)
         length = float(np.abs(dq).max()) if dq.size else 0.0
     else:
+        assert fraction is not None  # exactly one of the two is given
         if not fraction > 0:
             raise ValueError(f"fraction must be positive, got {fraction}")
         step = float(fraction) * ompl_max_extent(robot)

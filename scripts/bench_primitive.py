@@ -27,6 +27,7 @@ import json
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -139,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="OUT", help="write the records as JSON")
     args = ap.parse_args(argv)
     robot = load_robot("panda_collision")
-    out = {"provenance": provenance(), "sets": []}
+    out: dict[str, Any] = {"provenance": provenance(), "sets": []}
     for name in [s for s in args.sets.split(",") if s]:
         rec = run_set(name, args, robot)
         report(rec)

@@ -22,7 +22,7 @@ def random_free_segments(dist: ExactDistance, count: int, seed: int = 1,
     """
     robot = dist.robot
     rng = np.random.default_rng(seed)
-    segs = []
+    segs: list[tuple[np.ndarray, np.ndarray]] = []
     while len(segs) < count:
         qa = rng.uniform(robot.lower, robot.upper)
         if dist.in_collision(qa):

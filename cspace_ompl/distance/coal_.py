@@ -41,6 +41,7 @@ closest: ~1.0x.
 from __future__ import annotations
 
 import dataclasses
+import operator
 
 import numpy as np
 import pinocchio as pin
@@ -121,7 +122,8 @@ class CoalBackend(DistanceBackend):
         self.data = robot.model.createData()
         # Python references to the results (see the module docstring), and their getter.
         self._results = list(self.geom_data.distanceResults)
-        self._get = type(self._results[0]).min_distance.fget if self._results else None
+        self._get = (type(self._results[0]).min_distance.fget if self._results
+                     else operator.attrgetter("min_distance"))  # (never called without results)
         # Pairs no planning joint moves: computed once at the fixed configuration.
         moved = [bool(robot.planning_ancestors(g.parentJoint)) for g in geoms]
         self.constant_pairs = np.array(
@@ -220,7 +222,8 @@ class CoalBackend(DistanceBackend):
         collide = pin.computeCollisions
         # A body inside a closed obstacle mesh touches no triangle: the inside test decides
         # (:mod:`.solids`; computeCollisions has placed the bodies).
-        R, t = self._placements(1) if self.closed else (None, None)
+        if self.closed:
+            R, t = self._placements(1)
         out = np.zeros(Q.shape[0], dtype=bool)
         for k, q in enumerate(qs):
             out[k] = collide(model, data, gm, gd, q, True)

@@ -244,7 +244,8 @@ def obstacle_fcl_shape(o: Obstacle) -> FclShape:
     if o.kind == HALFSPACE:
         n = np.asarray(o.size[:3], dtype=np.float64)
         return FclShape(fcl.Halfspace(n, -float(o.size[3])), (0.0, 0.0, 0.0), 0.0, 0.0,
-                        (False, False, False), None, False, tuple(float(c) for c in o.size))
+                        (False, False, False), None, False,
+                        (float(o.size[0]), float(o.size[1]), float(o.size[2]), float(o.size[3])))
     if o.kind == OCTREE:
         return _octree(o)
     raise ConfigError("<scene>", o.name, f"unsupported obstacle type {o.kind!r}")
@@ -424,8 +425,10 @@ class FclBackend(DistanceBackend):
         h[..., 1] = sym - tn
         for body in self._point_bodies:  # point sets are not centrally symmetric
             rows = np.flatnonzero(g == body)
+            points = self._shapes[body].points
+            assert points is not None  # set for every point body
             if rows.size:
-                proj = m[rows] @ self._shapes[body].points.T  # (r, C, V)
+                proj = m[rows] @ points.T  # (r, C, V)
                 h[rows, :, 0] = tn[rows] + proj.max(axis=2)
                 h[rows, :, 1] = -tn[rows] - proj.min(axis=2)
         return h
@@ -523,8 +526,8 @@ class FclBackend(DistanceBackend):
     def _pair_distances(self, Q: np.ndarray) -> np.ndarray:
         m, P = Q.shape[0], len(self.pairs)
         qs = self.robot.to_pin_batch(Q)
-        vals = np.empty((m, P))
-        dirs = np.empty((m, P, 3))
+        vals: np.ndarray = np.empty((m, P))
+        dirs: np.ndarray = np.empty((m, P, 3))
         R_all = np.empty((m,) + self._R.shape)
         t_all = np.empty((m,) + self._t.shape)
         for k in range(m):
@@ -546,13 +549,14 @@ class FclBackend(DistanceBackend):
             ga, gb = self._body_a[pair], self._body_b[pair]
             return _Rows(R_all[cfg, ga], t_all[cfg, ga], ga, R_all[cfg, gb], t_all[cfg, gb], gb)
 
-        short, n_short = [], []
+        short_parts: list[np.ndarray] = []
+        n_short: list[np.ndarray] = []
         for c in range(0, todo.size, _CHUNK):
             idx = todo[c:c + _CHUNK]
             lo[idx], still, n_best = self._lower_bounds(rows_of(idx), dirs[idx], target[idx])
-            short.append(idx[still])
+            short_parts.append(idx[still])
             n_short.append(n_best)
-        short = np.concatenate(short) if short else np.zeros(0, dtype=np.int64)
+        short = np.concatenate(short_parts) if short_parts else np.zeros(0, dtype=np.int64)
         for c in range(0, short.size, _CHUNK):  # the pattern search, all rows at once
             idx = short[c:c + _CHUNK]
             n0 = np.concatenate(n_short)[c:c + _CHUNK]

@@ -68,7 +68,7 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
 from ..robot import Robot
@@ -94,17 +94,21 @@ Z_TOLERANCE = 1e-9
 #: Target number of (link, obstacle, configuration) elements per chunk of the batch kernel.
 CHUNK_ELEMENTS = 1 << 15
 
+#: What the private kernels take: float64 arrays that broadcast together, or plain floats (the
+#: scalar reference passes floats).
+_Floats = NDArray[np.float64] | float
+
 
 # ====================================================================== pure functions
-def _point_box_sq(x: ArrayLike, y: ArrayLike, hx: ArrayLike, hy: ArrayLike) -> np.ndarray:
+def _point_box_sq(x: _Floats, y: _Floats, hx: _Floats, hy: _Floats) -> np.ndarray:
     """Squared Euclidean distance [m^2] of points (x, y) to the box [-hx, hx] x [-hy, hy]."""
     qx = np.maximum(np.abs(x) - hx, 0.0)
     qy = np.maximum(np.abs(y) - hy, 0.0)
     return qx * qx + qy * qy
 
 
-def _segment_box_frame(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike,
-                       hx: ArrayLike, hy: ArrayLike) -> np.ndarray:
+def _segment_box_frame(ax: _Floats, ay: _Floats, bx: _Floats, by: _Floats,
+                       hx: _Floats, hy: _Floats) -> np.ndarray:
     """Signed distance [m] of the segment [a, b] to the box [-hx, hx] x [-hy, hy] (box frame).
 
     Implements item 2 of the module docstring; broadcasts over all arguments.
@@ -174,8 +178,8 @@ def capsule_box_signed_distance(
     return _segment_box_frame(ax, ay, bx, by, half[..., 0], half[..., 1]) - np.asarray(radius)
 
 
-def _point_segment_distance(px: ArrayLike, py: ArrayLike, ax: ArrayLike, ay: ArrayLike,
-                            bx: ArrayLike, by: ArrayLike) -> np.ndarray:
+def _point_segment_distance(px: _Floats, py: _Floats, ax: _Floats, ay: _Floats,
+                            bx: _Floats, by: _Floats) -> np.ndarray:
     """Euclidean distance [m] from points (px, py) to segments [a, b]; broadcasts."""
     dx, dy = bx - ax, by - ay
     vx, vy = px - ax, py - ay
@@ -215,13 +219,13 @@ def capsule_disk_signed_distance(
     return d - np.asarray(disk_radius) - np.asarray(radius)
 
 
-def _interval_gap(lo1: ArrayLike, hi1: ArrayLike, lo2: ArrayLike, hi2: ArrayLike) -> np.ndarray:
+def _interval_gap(lo1: _Floats, hi1: _Floats, lo2: _Floats, hi2: _Floats) -> np.ndarray:
     """Signed gap [m] between intervals [lo1, hi1] and [lo2, hi2] (negative: overlap depth)."""
     return np.maximum(lo2 - hi1, lo1 - hi2)
 
 
-def _segment_segment_sd(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike,
-                        cx: ArrayLike, cy: ArrayLike, ex: ArrayLike, ey: ArrayLike) -> np.ndarray:
+def _segment_segment_sd(ax: _Floats, ay: _Floats, bx: _Floats, by: _Floats,
+                        cx: _Floats, cy: _Floats, ex: _Floats, ey: _Floats) -> np.ndarray:
     """Signed distance [m] of segments [a, b] and [c, e] (item 4 of the module docstring)."""
     dist = np.minimum(
         np.minimum(_point_segment_distance(ax, ay, cx, cy, ex, ey),
@@ -764,11 +768,11 @@ class PlanarBackend(DistanceBackend):
         An independent reference for the vectorised kernel (the textbook formulas of
         :func:`scalar_segment_box_sd`) and the baseline of ``scripts/bench_planar.py``.
         """
-        q = [float(v) for v in np.asarray(q, dtype=np.float64).reshape(-1)]
+        qf = [float(v) for v in np.asarray(q, dtype=np.float64).reshape(-1)]
         if self.kind == "arm":
             ang = [float(v) for v in self._angle_base]
             for col, k in enumerate(self._angle_of_col):
-                ang[int(k)] = q[col]
+                ang[int(k)] = qf[col]
             pts = [(0.0, 0.0)]
             phi = 0.0
             for k, length in enumerate(self.lengths):
@@ -779,7 +783,7 @@ class PlanarBackend(DistanceBackend):
         else:
             pos = [float(v) for v in self._pos_base]
             for col, k in enumerate(self._pos_of_col):
-                pos[int(k)] = q[col]
+                pos[int(k)] = qf[col]
             segs = [((pos[0], pos[1]), (pos[0], pos[1]))]
         out = []
         for (ax, ay), (bx, by) in segs:

@@ -150,7 +150,7 @@ class ClosedMeshes:
         box = np.all((flat >= lo) & (flat <= hi), axis=1)
         if box.any():
             out[box] = inside_solid(flat[box], T)
-        return out.reshape(world.shape[0], -1).any(axis=1)
+        return np.asarray(out.reshape(world.shape[0], -1).any(axis=1))
 
     def apply(self, out: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
         """Set to :data:`INSIDE`, in place, the positive entries of ``out`` (m, P) whose body is

@@ -393,7 +393,7 @@ class WitnessDepth:
             best_x, best_f = None, None
             for P0, P1 in ((ta[k], tb[k]), (A0[k], A1[k]), (B0[k], B1[k])):
                 xi, fi = _line_max(ba, bb, P0, P1)
-                if best_f is None:
+                if best_f is None or best_x is None:  # (both set together)
                     best_x, best_f = xi, fi
                 else:
                     better = fi > best_f

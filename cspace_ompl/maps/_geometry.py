@@ -9,6 +9,7 @@ that stay inside that range (:func:`segment_pieces`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -26,7 +27,7 @@ def wrap_angle(x: float) -> float:
     return (x + math.pi) % TWO_PI - math.pi
 
 
-def segment_pieces(robot, qa: np.ndarray, qb: np.ndarray
+def segment_pieces(robot, qa: Sequence[float] | np.ndarray, qb: Sequence[float] | np.ndarray
                    ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """The segment qa -> qb (short way round on continuous joints) cut where it crosses +-pi.
 
@@ -52,10 +53,10 @@ def segment_pieces(robot, qa: np.ndarray, qb: np.ndarray
     pieces = []
     shift = np.zeros_like(a)
     t_prev = 0.0
-    for t, j, s in events:
+    for t, k, s in events:
         if t > t_prev:
             pieces.append((a + shift, d, t_prev, t))
-        shift[j] += s
+        shift[k] += s
         t_prev = max(t_prev, t)
     if 1.0 > t_prev or not pieces:
         pieces.append((a + shift, d, t_prev, 1.0))

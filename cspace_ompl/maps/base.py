@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -261,13 +261,15 @@ class CertifiedMap(ABC):
         return self.label(q) != Label.OCCUPIED
 
     @abstractmethod
-    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_inner(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when every point of the segment qa -> qb (the short way round on continuous
         joints) lies in FREE cells: exact traversal of the cells it passes through, no
         sampling. A refining map refines UNKNOWN cells met on the way."""
 
     @abstractmethod
-    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_outer(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when no point of the segment qa -> qb lies in an OCCUPIED cell (exact)."""
 
     @abstractmethod

@@ -163,8 +163,10 @@ class Certifier:
         rows = np.flatnonzero(labels == UNKNOWN)
         if rows.size == 0:
             return B
-        A = self.local.axis_distances(centres[rows])
-        Bl = np.minimum(self.local.pair_bounds(A, halves[rows]), B[rows])
+        local = self.local
+        assert local is not None  # called only with local radii
+        A = local.axis_distances(centres[rows])
+        Bl = np.minimum(local.pair_bounds(A, halves[rows]), B[rows])
         labels[rows] = classify_cells(D[rows], Bl, self.pair_tol, self.depth_exact)
         B = B.copy()
         B[rows] = Bl
@@ -187,13 +189,15 @@ class Certifier:
         Only pairs in collision at the centre (D <= tol) can have a positive witness, and only
         those with cap - tol > B can certify (witness module, item 3): the rest cost nothing.
         """
+        witness = self.witness
+        assert witness is not None  # called only with a witness
         tol = self.witness_tol
         cand = ((labels == UNKNOWN)[:, None] & self._witness_pairs[None, :] & (D <= self.pair_tol)
-                & (self.witness.cap[None, :] - tol > B))
+                & (witness.cap[None, :] - tol > B))
         rows = np.flatnonzero(cand.any(axis=1))
         if rows.size == 0:
             return
-        W = self.witness.depths_batch(centres[rows], cand[rows])
+        W = witness.depths_batch(centres[rows], cand[rows])
         occ = np.any(cand[rows] & (W - tol[None, :] > B[rows]), axis=1)
         labels[rows[occ]] = OCCUPIED
 

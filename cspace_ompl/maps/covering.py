@@ -84,6 +84,7 @@ import itertools
 import logging
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -511,8 +512,10 @@ class SampleCovering(CertifiedMap):
         if witnesses and self._wit_pairs is not None:
             cand = self._wit_pairs[None, :] & (D[rows] <= tol)
             wrows = np.flatnonzero(cand.any(axis=1))
+            witness = self.certifier.witness
+            assert witness is not None  # _wit_pairs is set only with a witness
             if wrows.size:
-                W = self.certifier.witness.depths_batch(X[rows[wrows]], cand[wrows])
+                W = witness.depths_batch(X[rows[wrows]], cand[wrows])
                 wd = np.where(cand[wrows], W - self._wit_tol, -np.inf)
                 depth[wrows] = np.maximum(depth[wrows], wd)
         # Pair p certifies dist < depth_p / rho_p; a pair no joint moves (rho_p = 0) in
@@ -814,7 +817,8 @@ class SampleCovering(CertifiedMap):
         c[w] += TWO_PI * np.round((x[w] - c[w]) / TWO_PI)
         return c
 
-    def _f(self, e: np.ndarray, d: np.ndarray, t: np.ndarray, w: np.ndarray | None = None
+    def _f(self, e: np.ndarray, d: np.ndarray, t: np.ndarray | Sequence[float],
+           w: np.ndarray | None = None
            ) -> np.ndarray:
         """Metric norm of e + t d (no wrapping) at parameters t (k,) (L1: weights w, default
         the covering's)."""
@@ -870,10 +874,10 @@ class SampleCovering(CertifiedMap):
         act = d != 0.0
         kinks = -e[act] / d[act]
         kinks = kinks[(kinks > t0) & (kinks < t1)]
-        ts = np.concatenate([[t0, t1], kinks])
-        return float(self._f(e, d, ts).min())
+        return float(self._f(e, d, np.concatenate([[t0, t1], kinks])).min())
 
-    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_inner(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when the segment qa -> qb (short way round) lies in the union of FREE balls.
 
         Walk: at parameter t take every free ball holding the point, the furthest exact exit
@@ -919,7 +923,8 @@ class SampleCovering(CertifiedMap):
                 t = best
         return True
 
-    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_outer(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True unless the segment enters an OCCUPIED ball (exact: the minimum over the segment
         of the metric distance to each nearby ball's centre copies is a convex piecewise-linear
         (L1) or quadratic (L2) minimisation, solved at its kinks / vertex). A non-finite or
@@ -1076,7 +1081,7 @@ class SampleCovering(CertifiedMap):
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> SampleCovering:
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier) -> SampleCovering:
         """Rebuild a covering (and its pending candidates) from :meth:`to_arrays` output.
 
         Raises:

@@ -51,7 +51,7 @@ from __future__ import annotations
 import itertools
 import logging
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -425,7 +425,7 @@ class UniformGrid(CertifiedMap):
             fn = self._scalar[item] = self._compile_scalar(item)
         return fn
 
-    def cell_of(self, q: Sequence[float]) -> tuple[int, ...]:
+    def cell_of(self, q: Sequence[float] | np.ndarray) -> tuple[int, ...]:
         """Integer coordinates of the floor cell holding q (the primary cell of the lookup,
         module docstring), or ValueError when q is outside the box."""
         primary, _extra = self._candidates(np.asarray(q, dtype=np.float64).reshape(1, -1))
@@ -788,7 +788,7 @@ class UniformGrid(CertifiedMap):
         }
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier | None) -> UniformGrid:
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier | None) -> UniformGrid:
         """Rebuild a grid from :meth:`to_arrays`; ``certifier`` continues an unfinished build."""
         required = ("resolution", "lower", "upper", "bound_kind", "labels", "margins", "next_cell")
         missing = [k for k in required if k not in arrays]

@@ -153,7 +153,7 @@ def certify_block(spec: ProblemSpec, task: CellTask, start: int,
 def default_block(cells: int, workers: int, cell_seconds: float) -> int:
     """Cells per block for ``cells`` pending cells on ``workers`` workers, each cell costing
     about ``cell_seconds`` (module docstring)."""
-    want = math.ceil(cells / max(1, workers * BLOCKS_PER_WORKER))
+    want: float = math.ceil(cells / max(1, workers * BLOCKS_PER_WORKER))
     per = max(cell_seconds, 1e-9)
     want = min(max(want, MIN_TASK_SECONDS / per), MAX_TASK_SECONDS / per)
     return int(min(max(want, MIN_BLOCK), MAX_BLOCK))
@@ -161,7 +161,7 @@ def default_block(cells: int, workers: int, cell_seconds: float) -> int:
 
 def block_ranges(pending: list[tuple[int, int]], block: int) -> list[tuple[int, int]]:
     """The pending ranges cut into blocks of at most ``block`` cells, in order."""
-    out = []
+    out: list[tuple[int, int]] = []
     for a, b in pending:
         out.extend((s, min(b, s + block)) for s in range(a, b, block))
     return out

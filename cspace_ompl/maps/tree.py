@@ -76,7 +76,7 @@ import heapq
 import logging
 import math
 from bisect import bisect_right
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -152,7 +152,8 @@ class CellTree(CertifiedMap):
                    budget=budget, lazy=False, order=order)
 
     @classmethod
-    def lazy(cls, certifier: Certifier, *, r_min: float | None = None,
+    # The base takes **options; a lazy kind names its own (mypy calls that an incompatible override).
+    def lazy(cls, certifier: Certifier, *, r_min: float | None = None,  # type: ignore[override]
              initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> CellTree:
         """A tree that does no work up front: lookups and segment walks refine it on demand.
 
@@ -334,9 +335,9 @@ class CellTree(CertifiedMap):
         return (self._cert_l[i] and self._label_l[i] == _UNKNOWN and self._first_l[i] < 0
                 and self._rho_l[i] > self.r_min and self._split_ok_l[i])
 
-    def _split(self, nodes: Sequence[int]) -> np.ndarray:
-        """Split leaves ``nodes`` and certify all their children in one batch; returns children."""
-        nodes = np.asarray(nodes, dtype=np.int64)
+    def _split(self, leaves: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Split ``leaves`` and certify all their children in one batch; returns children."""
+        nodes = np.asarray(leaves, dtype=np.int64)
         m, n = self._m, self.n
         lo, hi = self._lo[nodes], self._hi[nodes]
         b = nodes.shape[0]
@@ -621,12 +622,14 @@ class CellTree(CertifiedMap):
         return out
 
     # ------------------------------------------------------------------ segments
-    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_inner(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when the whole segment qa -> qb lies in FREE leaves (exact leaf traversal; in
         lazy mode UNKNOWN leaves met on the way are refined first)."""
         return self._walk(qa, qb, inner=True)
 
-    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_outer(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when no point of the segment lies in an OCCUPIED leaf (exact leaf traversal; in
         lazy mode UNKNOWN leaves met on the way are refined first)."""
         return self._walk(qa, qb, inner=False)
@@ -787,7 +790,7 @@ class CellTree(CertifiedMap):
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> CellTree:
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier) -> CellTree:
         """Rebuild a tree (and its pending work) from :meth:`to_arrays` output.
 
         Raises:

@@ -141,6 +141,7 @@ class CertifiedMotionValidator(_Validator):
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
         if self.approx == "outer":
+            assert self.map is not None  # outer mode requires a map (checked in __init__)
             return bool(self.map.segment_in_outer(qa, qb))
         if self.state_valid is not None and not self.state_valid(qb):
             return False

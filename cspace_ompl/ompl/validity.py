@@ -101,6 +101,7 @@ class _MapChecker(_Checker):
     components: ``s[j].value``) ``isValid`` hands the state itself to a lookup that reads it."""
 
     refine = False
+    map: CertifiedMap
 
     def __init__(self, si: ob.SpaceInformation, cmap: CertifiedMap,
                  read: Reader | None = None) -> None:
