@@ -10,8 +10,8 @@ Notation. Planning joints j = 1..n (revolute and continuous: angles [rad]; prism
 joint; obstacles o. A *pair* p is a robot-obstacle pair (g, o) or a self pair (g, h); the distance
 backends return its signed distance d_p(q) [m] (negative: minus the penetration depth, where the
 pair is two convex solids) up to an error tol_p [m] on the FREE side: d_p >= D_p - tol_p for the
-*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a planning configuration q,
-p_g(x, q) is the world position of the body point x. A *cell* is a box
+*solids* (meshes included: item 5), with tol_p growing with the coordinates (item 5). For a
+planning configuration q, p_g(x, q) is the world position of the body point x. A *cell* is a box
 Box(c, delta) = {q : |q_j - c_j| <= delta_j for every j} with centre c and half-widths
 delta_j >= 0; a *segment* is the straight line from q_a to q_b. R[g, j] is the per-joint radius
 (item 1) and B_p(dq) pair p's displacement bound for the joint offsets |dq| (item 2).
@@ -55,12 +55,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .distance.base import Pair
 from .errors import ConfigError
 from .robot import PRISMATIC, Robot
-
-import pinocchio as pin  # noqa: E402
 
 BOUND_KINDS = ("global", "joint", "link")
 
@@ -642,7 +641,7 @@ class _LinkPairRule:
     mask_b: np.ndarray
 
     @classmethod
-    def build(cls, moves: np.ndarray, pairs: tuple[Pair, ...]) -> "_LinkPairRule":
+    def build(cls, moves: np.ndarray, pairs: tuple[Pair, ...]) -> _LinkPairRule:
         """The rule for ``pairs`` (:func:`cspace_ompl.distance.build_pairs` order), with
         ``moves`` (G, n): joint j moves geometry g."""
         n = moves.shape[1]
@@ -735,7 +734,7 @@ class DisplacementBound:
 
     @classmethod
     def build(cls, robot: Robot, pairs: tuple[Pair, ...], kind: str = "link",
-              local: bool | None = None) -> "DisplacementBound":
+              local: bool | None = None) -> DisplacementBound:
         """The bound of ``kind`` for ``robot`` and ``pairs``.
 
         Args:
@@ -747,7 +746,8 @@ class DisplacementBound:
                 None: :data:`LOCAL_RADII_DEFAULT` (by default :func:`local_radii_pay`).
         """
         if kind not in BOUND_KINDS:
-            raise ConfigError("<argument>", "bound", f"unknown bound {kind!r}; valid: {', '.join(BOUND_KINDS)}")
+            raise ConfigError("<argument>", "bound",
+                              f"unknown bound {kind!r}; valid: {', '.join(BOUND_KINDS)}")
         R = _cached_joint_radii(robot)
         Rj = R.max(axis=0) if R.size else np.zeros(robot.n)
         L = float(np.linalg.norm(Rj))
@@ -810,7 +810,8 @@ class DisplacementBound:
         return self.coeff.max(axis=0) if self.coeff.size else self.Rj
 
 
-def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.ndarray) -> np.ndarray:
+def classify_cells(D: np.ndarray, B: np.ndarray, tol: float | np.ndarray,
+                   depth_exact: np.ndarray) -> np.ndarray:
     """Item 3 (FREE, OCCUPIED): certified labels (m,) uint8 from centre distances D (m, P) and
     pair bounds B (m, P) over the cells' half-widths.
 
@@ -851,7 +852,7 @@ def classify_cells(D: np.ndarray, B: np.ndarray, tol: float, depth_exact: np.nda
     return labels
 
 
-def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
+def certified_margin(D: np.ndarray, B: np.ndarray, tol: float | np.ndarray) -> np.ndarray:
     """Certified clearance lower bound [m] over a cell: min over pairs of D - tol - B, (m,)
     (the FREE argument of :func:`classify_cells`: every configuration of the cell keeps at least
     that distance to everything)."""
@@ -863,7 +864,7 @@ def certified_margin(D: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
 def segment_ends_clear(Da: np.ndarray, Db: np.ndarray, tol: float) -> np.ndarray:
     """(m,) True where every pair has Da > tol and Db > tol: both ends of a segment resolved as
     free by the backend, the first condition of :func:`certify_segment_pairs`."""
-    return ((Da > tol) & (Db > tol)).all(axis=-1)
+    return np.asarray(((Da > tol) & (Db > tol)).all(axis=-1))
 
 
 def certify_segment_pairs(Da: np.ndarray, Db: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:

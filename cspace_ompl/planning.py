@@ -40,8 +40,14 @@ from .distance import ExactDistance
 from .distance.lower import lower_bound_source
 from .errors import ConfigError, ConfigurationError, PlanningError
 from .maps.selection import MapOptions
-from .segment import (MIN_LENGTH_FLOOR, DistanceCache, SegmentReason, SegmentResult,
-                      certify_segments, check_min_length)
+from .segment import (
+    MIN_LENGTH_FLOOR,
+    DistanceCache,
+    SegmentReason,
+    SegmentResult,
+    certify_segments,
+    check_min_length,
+)
 
 log = logging.getLogger(__name__)
 
@@ -209,7 +215,7 @@ class CertificationTools:
     source: Any
 
 
-_TOOLS: "weakref.WeakKeyDictionary[ExactDistance, CertificationTools]" = weakref.WeakKeyDictionary()
+_TOOLS: weakref.WeakKeyDictionary[ExactDistance, CertificationTools] = weakref.WeakKeyDictionary()
 
 
 def certification_tools(distance: ExactDistance) -> CertificationTools:
@@ -382,6 +388,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
                           planning_queries, VerifyResult(False, None, None, 0, "no path"), approx,
                           planner, int(seed), mhash, message, cmap)
 
+    assert raw is not None and path is not None  # found: _solve returned both
     if isinstance(validator, LazyMotionValidator):
         outcome = _certify_lazy_path(problem, request, raw, path, min_length,
                                      _time.monotonic() + max(0.0, time - planning_time), seed)
@@ -395,6 +402,7 @@ def plan(problem: Any, *, approx: str = "inner", map: Any = None,
     if not verification.certified:
         if approx in ("inner", "exact") and motion in ("certified", "auto"):
             bad = verification.first_bad_segment
+            assert bad is not None  # a path that fails verification names its segment
             raise AssertionError(
                 f"soundness bug: a path planned in {approx} mode with certified motions failed "
                 f"exact verification at segment {bad} ({verification.reason}; collision at "
@@ -695,5 +703,5 @@ def load_path(file: str | Path, problem: Any = None) -> tuple[list[str], np.ndar
     return list(names), np.array(rows, dtype=np.float64), meta
 
 
-__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "OPTIMIZING_PLANNERS", "PLANNERS", "PlanResult", "UNSAFE_PLANNERS",
-           "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]
+__all__ = ["MIN_LENGTH_FLOOR", "NO_SO2_PLANNERS", "OPTIMIZING_PLANNERS", "PLANNERS", "PlanResult",
+           "UNSAFE_PLANNERS", "VerifyResult", "check_min_length", "load_path", "plan", "save_path", "verify"]

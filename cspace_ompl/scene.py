@@ -17,15 +17,15 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .errors import ConfigError, OpenMeshWarning
 from .fields import positive, read_text, read_yaml, vector
 from .meshes import is_closed, load_mesh_file
-
-import pinocchio as pin  # noqa: E402
 
 #: Half-height [m] of the z extent given to obstacles of a 2-D scene. Chosen much larger than any
 #: planar workspace here, so the z faces never decide a distance or a penetration depth.
@@ -388,7 +388,8 @@ def warn_if_open(src: str, field: str, o: Obstacle) -> None:
 def _caller_level() -> int:
     """``stacklevel`` that makes a warning point at the first frame outside cspace_ompl."""
     package = str(Path(__file__).resolve().parent)
-    level, frame = 1, sys._getframe(1)  # warn_if_open, the caller of warnings.warn
+    level = 1
+    frame: FrameType | None = sys._getframe(1)  # warn_if_open, the caller of warnings.warn
     while frame is not None and frame.f_code.co_filename.startswith(package):
         frame, level = frame.f_back, level + 1
     return level

@@ -20,7 +20,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -180,8 +180,8 @@ def _cached_evaluation(source: LowerBoundSource, Q: np.ndarray,
             entries[i] = (ev.lower[k], bool(ev.collides[k]))
             if cache is not None:
                 cache.put(Q[i], ev.lower[k], bool(ev.collides[k]))
-    lower = np.stack([e[0] for e in entries])  # type: ignore[index]
-    collides = np.array([e[1] for e in entries], dtype=bool)  # type: ignore[index]
+    lower = np.stack([e[0] for e in entries])  # type: ignore[index]  # every entry is set now
+    collides = np.array([e[1] for e in entries], dtype=np.bool_)  # type: ignore[index]  # (same)
     return Evaluation(lower, collides), len(missing)
 
 
@@ -302,7 +302,7 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         else:
             live.append(i)
     if not live:
-        return results  # type: ignore[return-value]
+        return results  # type: ignore[return-value]  # every segment was refused: none is None
     live_arr = np.array(live)
     qa, qe = starts[live_arr], ends[live_arr]
     dq = robot.difference(qa, qe)
@@ -360,9 +360,10 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         pieces = pieces.split(levels, ev.lower)
         if hit_segs.size:
             pieces = pieces.keep(~np.isin(pieces.seg, hit_segs))
+    decided = cast("list[SegmentResult]", results)  # every segment is decided by now
     return [r if r.queries == queries[i] else
             SegmentResult(r.certified, r.collision_at, int(queries[i]), r.reason, r.t)
-            for i, r in enumerate(results)]  # type: ignore[union-attr]
+            for i, r in enumerate(decided)]
 
 
 def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:
@@ -464,7 +465,7 @@ class _Pieces(NamedTuple):
     evaluated: int
 
     @classmethod
-    def whole(cls, D_starts: np.ndarray, D_ends: np.ndarray | None = None) -> "_Pieces":
+    def whole(cls, D_starts: np.ndarray, D_ends: np.ndarray | None = None) -> _Pieces:
         """The piece [0, 1] of each segment, from the lower bounds at its start and end (s, P)
         each; with one argument (2, P): one segment, its start and end."""
         if D_ends is None:
@@ -473,7 +474,7 @@ class _Pieces(NamedTuple):
         k = np.arange(s)
         return cls(np.zeros(s), 1.0, D_starts, D_ends, 2 * k, 2 * k + 1, k, 2 * s)
 
-    def keep(self, mask: np.ndarray) -> "_Pieces":
+    def keep(self, mask: np.ndarray) -> _Pieces:
         """The pieces where ``mask`` (k,) is True."""
         return _Pieces(self.t0[mask], self.width, self.D0[mask], self.D1[mask], self.i0[mask],
                        self.i1[mask], self.seg[mask], self.evaluated)
@@ -492,7 +493,7 @@ class _Pieces(NamedTuple):
         """
         return np.asarray(span)[self.seg] * self.width < min_length
 
-    def halve(self, Dm: np.ndarray) -> "_Pieces":
+    def halve(self, Dm: np.ndarray) -> _Pieces:
         """Every piece replaced by its two halves [t0, tm] and [tm, t0 + width], in order, from
         the lower bounds Dm (k, P) at the midpoints tm = t0 + width / 2."""
         return self.split(1, Dm)
@@ -505,7 +506,7 @@ class _Pieces(NamedTuple):
         c = 2 ** levels
         return self.t0[:, None] + np.arange(1, c)[None, :] * (self.width / c)
 
-    def split(self, levels: int, Dm: np.ndarray) -> "_Pieces":
+    def split(self, levels: int, Dm: np.ndarray) -> _Pieces:
         """Every piece cut into 2^levels equal pieces (``levels`` bisection levels at once), in
         order, from the lower bounds Dm (k (2^levels - 1), P) at :meth:`split_points`, piece by
         piece. The partition of step 1 is preserved: each piece is replaced by pieces that
@@ -705,7 +706,7 @@ def _axis_distances_cached(local, Q: np.ndarray, cache: DistanceCache | None) ->
             rows[i] = A[k]
             if cache is not None:
                 cache.put_aux(Q[i], A[k])
-    return np.stack(rows)  # type: ignore[arg-type]
+    return np.stack(rows)  # type: ignore[arg-type]  # every row is set now
 
 
 def _interleave(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -776,6 +777,7 @@ def discrete_steps(robot, qa: np.ndarray, qb: np.ndarray, resolution: float | No
         step = float(resolution)
         length = float(np.abs(dq).max()) if dq.size else 0.0
     else:
+        assert fraction is not None  # exactly one of the two is given
         if not fraction > 0:
             raise ValueError(f"fraction must be positive, got {fraction}")
         step = float(fraction) * ompl_max_extent(robot)
@@ -821,7 +823,7 @@ def discrete_segment_check(distance: ExactDistance, qa: np.ndarray, qb: np.ndarr
     return DiscreteResult(True, None, tested, step)
 
 
-__all__ = ["MIN_LENGTH_FLOOR", "DiscreteResult", "DistanceCache", "check_min_length", "SegmentReason", "SegmentResult", "certify_segment",
-           "certify_segments", "check_ends",
+__all__ = ["MIN_LENGTH_FLOOR", "DiscreteResult", "DistanceCache", "check_min_length", "SegmentReason",
+           "SegmentResult", "certify_segment", "certify_segments", "check_ends",
            "discrete_segment_check", "discrete_steps", "ompl_max_extent", "ompl_metric",
            "rounding_slack", "segment_points"]

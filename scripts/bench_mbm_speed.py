@@ -17,8 +17,14 @@ from dataclasses import asdict
 from pathlib import Path
 
 from cspace_ompl.bench import markdown_table, provenance
-from cspace_ompl.bench.speed import (MODES, mbm_problems, random_end_problems, speed_sweep,
-                                      speed_table, warm_up)
+from cspace_ompl.bench.speed import (
+    MODES,
+    mbm_problems,
+    random_end_problems,
+    speed_sweep,
+    speed_table,
+    warm_up,
+)
 from cspace_ompl.robot import load_robot
 
 DEFAULT_MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"

@@ -38,8 +38,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +62,7 @@ MODES = (("first", -np.inf), ("near", 0.05), ("all", np.inf))
 _FIRST_CALL = """
 import json, sys, time
 from pathlib import Path
+from typing import Any
 t0 = time.perf_counter()
 import numba
 t1 = time.perf_counter()
@@ -257,18 +259,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     sets = [s for s in args.sets.split(",") if s]
     kernels = compiled_kernels()
-    out = {"provenance": provenance(numba=getattr(kernels, "numba_version", "absent")),
-           "sets": []}
+    records: list[dict[str, Any]] = []
+    out: dict[str, Any] = {"provenance": provenance(numba=getattr(kernels, "numba_version",
+                                                                  "absent")),
+                           "sets": records}
     if kernels is not None and sets:
-        out["compile"] = first_calls(Path(args.mbm_root) / f"{sets[0]}_panda" / "request0001.yaml")
+        calls = first_calls(Path(args.mbm_root) / f"{sets[0]}_panda" / "request0001.yaml")
+        out["compile"] = calls
         print("## Kernels: first call in a fresh process\n")
-        cols = list(out["compile"][0])
-        print(markdown_table(cols, [[r[c] for c in cols] for r in out["compile"]]))
+        cols = list(calls[0])
+        print(markdown_table(cols, [[r[c] for c in cols] for r in calls]))
     robot = load_robot("panda_collision")
     for name in sets:
         rec = run_set(name, args, robot)
         report(rec)
-        out["sets"].append(rec)
+        records.append(rec)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=float))
     return 0

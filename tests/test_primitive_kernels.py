@@ -179,7 +179,7 @@ def test_allowance_equals_the_reference(spec):
     ker = PrimitiveBounds(robot, scene, compiled=True)
     Q = _configs(robot, 50, 51) * np.linspace(1.0, 1e4, 50)[:, None]
     want = ker._allowance(Q)
-    ftab, itab = ker._ftab, ker._itab
+    ftab = ker._ftab
     reach0, k_fk, k_eval, mag = ftab[0], ftab[1], ftab[2], ftab[3]
     prism = np.flatnonzero(ker.fk._prismatic)
     got = np.array([K._allowance(q, prism, reach0, k_fk, k_eval, mag) for q in Q])

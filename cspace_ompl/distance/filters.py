@@ -17,7 +17,7 @@ filter for a distance object:
 from __future__ import annotations
 
 import weakref
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -81,7 +81,7 @@ class VerdictFilter:
         return hit
 
 
-_FILTERS: "weakref.WeakKeyDictionary[ExactDistance, Filter]" = weakref.WeakKeyDictionary()
+_FILTERS: weakref.WeakKeyDictionary[ExactDistance, Filter] = weakref.WeakKeyDictionary()
 
 
 def collision_filter(distance: ExactDistance) -> Filter:

@@ -150,7 +150,7 @@ class PrimitiveLowerBounds:
 USE_CLOSED_FORMS = True
 
 
-_CLOSED_FORMS: "weakref.WeakKeyDictionary[ExactDistance, PrimitiveBounds | None]" = \
+_CLOSED_FORMS: weakref.WeakKeyDictionary[ExactDistance, PrimitiveBounds | None] = \
     weakref.WeakKeyDictionary()
 
 

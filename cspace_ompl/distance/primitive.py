@@ -66,8 +66,15 @@ from ..robot import Robot
 from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
 from .base import Pair, build_pairs
 from .batch_fk import FK_ULPS, BatchKinematics
-from .segment_bounds import SETTLE_GAP, box_bounds, box_distance, cylinder_bounds, \
-    cylinder_distance, dot3, segment_pair
+from .segment_bounds import (
+    SETTLE_GAP,
+    box_bounds,
+    box_distance,
+    cylinder_bounds,
+    cylinder_distance,
+    dot3,
+    segment_pair,
+)
 from .shapes import obstacle_placement
 
 logger = logging.getLogger(__name__)

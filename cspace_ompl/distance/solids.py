@@ -150,7 +150,7 @@ class ClosedMeshes:
         box = np.all((flat >= lo) & (flat <= hi), axis=1)
         if box.any():
             out[box] = inside_solid(flat[box], T)
-        return out.reshape(world.shape[0], -1).any(axis=1)
+        return np.asarray(out.reshape(world.shape[0], -1).any(axis=1))
 
     def apply(self, out: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
         """Set to :data:`INSIDE`, in place, the positive entries of ``out`` (m, P) whose body is
@@ -176,8 +176,9 @@ def _triangles(o) -> np.ndarray:
         V = np.asarray(o.vertices, dtype=np.float64).reshape(-1, 3)
         F = np.asarray(o.triangles, dtype=np.int64).reshape(-1, 3)
         return V[F]
-    from ..meshes import load_mesh_file
     from pathlib import Path
+
+    from ..meshes import load_mesh_file
 
     V, F = load_mesh_file("<scene>", o.name, Path(o.mesh_file), tuple(o.size))
     return V[F]

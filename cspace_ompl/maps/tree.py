@@ -76,7 +76,7 @@ import heapq
 import logging
 import math
 from bisect import bisect_right
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -136,7 +136,7 @@ class CellTree(CertifiedMap):
     @classmethod
     def start(cls, certifier: Certifier, *, r_min: float = 0.01,
               initial_resolution: int | Sequence[int] = 2, split: str = "binary",
-              budget: int | None = None, order: str = "promise") -> "CellTree":
+              budget: int | None = None, order: str = "promise") -> CellTree:
         """A tree ready to be built with :meth:`build_step` (no query spent yet).
 
         Args:
@@ -152,8 +152,9 @@ class CellTree(CertifiedMap):
                    budget=budget, lazy=False, order=order)
 
     @classmethod
-    def lazy(cls, certifier: Certifier, *, r_min: float | None = None,
-             initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> "CellTree":
+    # The base takes **options; a lazy kind names its own (mypy calls that an incompatible override).
+    def lazy(cls, certifier: Certifier, *, r_min: float | None = None,  # type: ignore[override]
+             initial_resolution: int | Sequence[int] = 2, split: str = "binary") -> CellTree:
         """A tree that does no work up front: lookups and segment walks refine it on demand.
 
         ``r_min`` [m]: None keeps the default 0.01.
@@ -170,7 +171,7 @@ class CellTree(CertifiedMap):
                 "order": "promise"}
 
     @classmethod
-    def from_params(cls, certifier: Certifier, params) -> "CellTree":
+    def from_params(cls, certifier: Certifier, params) -> CellTree:
         return cls.start(certifier, **{k: v for k, v in params.items() if v is not None})
 
     def _setup(self, certifier, r_min, initial_resolution, split, budget, lazy, order) -> None:
@@ -188,7 +189,8 @@ class CellTree(CertifiedMap):
         if split not in SPLITS:
             raise ConfigError("<argument>", "split", f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
         if split == "full" and n > 3:
-            raise ConfigError("<argument>", "split", f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
+            raise ConfigError("<argument>", "split",
+                              f"'full' splits into 2^n children: only for n <= 3 (n = {n})")
         if order not in ORDERS:
             raise ConfigError("<argument>", "order", f"unknown order {order!r}; valid: {', '.join(ORDERS)}")
         self.order = order
@@ -333,9 +335,9 @@ class CellTree(CertifiedMap):
         return (self._cert_l[i] and self._label_l[i] == _UNKNOWN and self._first_l[i] < 0
                 and self._rho_l[i] > self.r_min and self._split_ok_l[i])
 
-    def _split(self, nodes: Sequence[int]) -> np.ndarray:
-        """Split leaves ``nodes`` and certify all their children in one batch; returns children."""
-        nodes = np.asarray(nodes, dtype=np.int64)
+    def _split(self, leaves: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Split ``leaves`` and certify all their children in one batch; returns children."""
+        nodes = np.asarray(leaves, dtype=np.int64)
         m, n = self._m, self.n
         lo, hi = self._lo[nodes], self._hi[nodes]
         b = nodes.shape[0]
@@ -452,7 +454,7 @@ class CellTree(CertifiedMap):
         rest = int((~self._cert[:self._n_roots]).sum()) + self._m * self._pending()
         return self._queries, self._queries + rest
 
-    def build(self, step: int = 4096) -> "CellTree":
+    def build(self, step: int = 4096) -> CellTree:
         """Run :meth:`build_step` until complete (convenience); returns self."""
         step = max(step, self._m)
         while not self.build_step(step):
@@ -620,12 +622,14 @@ class CellTree(CertifiedMap):
         return out
 
     # ------------------------------------------------------------------ segments
-    def segment_in_inner(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_inner(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when the whole segment qa -> qb lies in FREE leaves (exact leaf traversal; in
         lazy mode UNKNOWN leaves met on the way are refined first)."""
         return self._walk(qa, qb, inner=True)
 
-    def segment_in_outer(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+    def segment_in_outer(self, qa: Sequence[float] | np.ndarray,
+                         qb: Sequence[float] | np.ndarray) -> bool:
         """True when no point of the segment lies in an OCCUPIED leaf (exact leaf traversal; in
         lazy mode UNKNOWN leaves met on the way are refined first)."""
         return self._walk(qa, qb, inner=False)
@@ -786,7 +790,7 @@ class CellTree(CertifiedMap):
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], certifier: Certifier) -> "CellTree":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], certifier: Certifier) -> CellTree:
         """Rebuild a tree (and its pending work) from :meth:`to_arrays` output.
 
         Raises:

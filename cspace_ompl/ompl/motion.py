@@ -34,8 +34,7 @@ from ..distance.filters import collision_filter
 from ..errors import PlanningError
 from ..maps.base import CertifiedMap
 from ..robot import Robot
-from ..segment import (DistanceCache, SegmentResult, certify_segment, discrete_steps,
-                       ompl_max_extent)
+from ..segment import DistanceCache, SegmentResult, certify_segment, discrete_steps, ompl_max_extent
 from .spaces import space_converters
 
 Reader = Callable[[Any], list[float]]
@@ -72,7 +71,7 @@ class _Validator(ob.MotionValidator):
     it would keep the planner running; ``plan`` sets the deadline to its time limit.
     """
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
         self._read = read if read is not None else space_converters(si.getStateSpace())[0]
@@ -85,7 +84,7 @@ class _Validator(ob.MotionValidator):
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:  # pragma: no cover
         raise NotImplementedError
 
-    def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL override)
+    def checkMotion(self, s1, s2) -> bool:  # OMPL override
         if self.deadline is not None and time.monotonic() >= self.deadline:
             self.expired += 1
             return False
@@ -115,7 +114,7 @@ class CertifiedMotionValidator(_Validator):
             keep every waypoint inside the inner approximation.
     """
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance,
                  bound: DisplacementBound, *, approx: str = "inner",
                  cmap: CertifiedMap | None = None, min_length: float = 1e-4,
                  cache_size: int = 4096,
@@ -143,6 +142,7 @@ class CertifiedMotionValidator(_Validator):
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
         if self.approx == "outer":
+            assert self.map is not None  # outer mode requires a map (checked in __init__)
             return bool(self.map.segment_in_outer(qa, qb))
         if self.state_valid is not None and not self.state_valid(qb):
             return False
@@ -167,7 +167,7 @@ class MapWalkValidator(_Validator):
             OCCUPIED cell).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", cmap: CertifiedMap, *, approx: str = "inner",
+    def __init__(self, si: ob.SpaceInformation, cmap: CertifiedMap, *, approx: str = "inner",
                  read: Reader | None = None) -> None:
         super().__init__(si, cmap.robot, read)
         if approx not in ("inner", "outer"):
@@ -196,7 +196,7 @@ class DiscreteMotionValidator(_Validator):
             ``si.isValid`` on an interpolated OMPL state (whatever checker is installed).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, *,
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, *,
                  resolution: float | None = None, fraction: float | None = 0.01,
                  state_valid: Callable[[Sequence[float]], bool] | None = None,
                  read: Reader | None = None, write: Writer | None = None) -> None:
@@ -256,7 +256,7 @@ class LazyMotionValidator(_Validator):
             own metric (OMPL's default 0.01).
     """
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance, *,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance, *,
                  fraction: float = 0.01, read: Reader | None = None) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
@@ -299,7 +299,7 @@ class LazyMotionValidator(_Validator):
         return not bool(self._collides(Q, stop_at_first=True).any())
 
 
-def make_validator(si: "ob.SpaceInformation", approx: str, motion: str | float,
+def make_validator(si: ob.SpaceInformation, approx: str, motion: str | float,
                    read: Reader, write: Writer, *, distance: ExactDistance,
                    bound: DisplacementBound, cmap: CertifiedMap | None = None,
                    state_valid: Callable[[Sequence[float]], bool] | None = None,

@@ -48,7 +48,7 @@ class _Checker(ob.StateValidityChecker):
     #: The certified map the checker reads (None for the exact checker).
     map: CertifiedMap | None = None
 
-    def __init__(self, si: "ob.SpaceInformation", robot: Robot, read: Reader | None) -> None:
+    def __init__(self, si: ob.SpaceInformation, robot: Robot, read: Reader | None) -> None:
         super().__init__(si)
         self.robot = robot
         self._read = read if read is not None else space_converters(si.getStateSpace())[0]
@@ -60,7 +60,7 @@ class _Checker(ob.StateValidityChecker):
     def clearance_q(self, q: Sequence[float]) -> float:  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def isValid(self, state) -> bool:  # noqa: N802 (OMPL override)
+    def isValid(self, state) -> bool:  # OMPL override
         self.calls += 1
         return self.valid_q(self._read(state))
 
@@ -78,7 +78,7 @@ class ExactChecker(_Checker):
 
     mode = "exact"
 
-    def __init__(self, si: "ob.SpaceInformation", distance: ExactDistance,
+    def __init__(self, si: ob.SpaceInformation, distance: ExactDistance,
                  read: Reader | None = None, fast: bool = False) -> None:
         super().__init__(si, distance.robot, read)
         self.distance = distance
@@ -103,8 +103,9 @@ class _MapChecker(_Checker):
     components: ``s[j].value``) ``isValid`` hands the state itself to a lookup that reads it."""
 
     refine = False
+    map: CertifiedMap
 
-    def __init__(self, si: "ob.SpaceInformation", cmap: CertifiedMap,
+    def __init__(self, si: ob.SpaceInformation, cmap: CertifiedMap,
                  read: Reader | None = None) -> None:
         super().__init__(si, cmap.robot, read)
         self.map = cmap
@@ -132,7 +133,7 @@ class InnerChecker(_MapChecker):
     def valid_q(self, q: Sequence[float]) -> bool:
         return self._lookup(q) == _FREE
 
-    def isValid(self, state) -> bool:  # noqa: N802
+    def isValid(self, state) -> bool:
         self.calls += 1
         return self._state_lookup(state) == _FREE
 
@@ -145,12 +146,12 @@ class OuterChecker(_MapChecker):
     def valid_q(self, q: Sequence[float]) -> bool:
         return self._lookup(q) != _OCCUPIED
 
-    def isValid(self, state) -> bool:  # noqa: N802
+    def isValid(self, state) -> bool:
         self.calls += 1
         return self._state_lookup(state) != _OCCUPIED
 
 
-def make_checker(si: "ob.SpaceInformation", approx: str, *,
+def make_checker(si: ob.SpaceInformation, approx: str, *,
                  distance: ExactDistance | None = None, cmap: CertifiedMap | None = None,
                  read: Reader | None = None, fast: bool = False) -> _Checker:
     """The checker of one approximation (``"inner"``, ``"outer"`` or ``"exact"``).
