@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cspace_ompl.attached import fit_robot
@@ -120,10 +120,13 @@ def test_core_bounds_match_numpy_and_the_exact_box_distance(c, a, e, flat, cyl):
 @given(c1=st.tuples(_coord, _coord, _coord), a1=st.tuples(_coord, _coord, _coord),
        c2=st.tuples(_coord, _coord, _coord), a2=st.tuples(_coord, _coord, _coord),
        degenerate=st.sampled_from(["none", "point1", "point2", "parallel", "both"]))
+@example(c1=(1.6274925778461569, 0.0, 2.8352320322537526e-06), a1=(0.0, 1.0, 0.0),
+         c2=(0.0, 1.0, 0.0), a2=(1.75, -2.0, 1e-09), degenerate="none")
 def test_segment_pair_matches_numpy_and_the_exact_distance(c1, a1, c2, a2, degenerate):
-    """Segment pairs (self pairs, obstacle spheres and capsules): the kernel equals numpy's
-    segment_pair within 1e-12, and lower <= the exact rational distance <= upper, for points,
-    parallel and general segments."""
+    """Segment pairs (self pairs, obstacle spheres and capsules): lower <= the exact rational
+    distance <= upper, for points, parallel and general segments; the kernel's upper bound
+    equals numpy's within 1e-12, its lower bound within 1e-9 (segments a hair from parallel and
+    from touching, as in the example, round differently in the two: both stay sound)."""
     if degenerate in ("point1", "both"):
         a1 = (0.0, 0.0, 0.0)
     if degenerate in ("point2", "both"):
@@ -134,7 +137,7 @@ def test_segment_pair_matches_numpy_and_the_exact_distance(c1, a1, c2, a2, degen
     v = [np.array(x, dtype=np.float64) for x in (c1, a1, c2, a2)]
     lo_n, up_n = segment_pair(*(x[:, None] for x in v))
     scale = 1e-12 * (1 + float(np.abs(np.concatenate(v)).sum()))
-    assert abs(lo - lo_n[0]) <= scale and abs(up - up_n[0]) <= scale
+    assert abs(lo - lo_n[0]) <= 1e3 * scale and abs(up - up_n[0]) <= scale
     exact = math.sqrt(exact_segment_segment_sq(_fr(v[0] - v[1]), _fr(v[0] + v[1]),
                                                _fr(v[2] - v[3]), _fr(v[2] + v[3])))
     assert lo <= exact + scale and up >= exact - scale

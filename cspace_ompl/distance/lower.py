@@ -136,7 +136,7 @@ class PrimitiveLowerBounds:
             return _exact(self.distance, Q)
         b = self.primitive.bounds(Q, refine_below=np.inf if need is None else need)
         lower = b.lower
-        collides = (b.upper < 0.0).any(axis=1)
+        collides = np.asarray((b.upper < 0.0).any(axis=1), dtype=bool)
         undecided = np.flatnonzero(~collides & ~(lower > 0.0).all(axis=1))
         if undecided.size:
             self.exact_fallbacks += undecided.size

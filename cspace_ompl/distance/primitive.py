@@ -58,6 +58,7 @@ import functools
 import logging
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -191,7 +192,7 @@ class PrimitiveBounds:
             raise ConfigError("<argument>", "compiled", "numba is not importable "
                               "(pip install numba), or pass compiled=None / False")
         self.compiled = kernels is not None
-        self._kernels = kernels
+        self._kernels: Any = kernels  # the module; only read when self.compiled
         self._any_supported = bool(supported.any())
         if kernels is not None:
             self._ftab, self._itab = self._pack(kernels)
@@ -363,7 +364,7 @@ class PrimitiveBounds:
                 and Q.shape[1] == self.robot.n and Q.flags.c_contiguous and Q.flags.writeable):
             return Q
         return np.require(np.asarray(Q, dtype=np.float64).reshape(-1, self.robot.n),
-                          requirements="CW")
+                          requirements=["C", "W"])
 
     def _thresholds(self, refine_below, m: int) -> np.ndarray:
         """refine_below as the kernel's (1, P) table (every configuration alike) or (m, P); the
@@ -487,7 +488,7 @@ class PrimitiveBounds:
 
         def store() -> None:
             self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
-            if up is not None:
+            if upper is not None and up is not None:  # up exists exactly when upper does
                 self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
 
         def refine(rb) -> None:
@@ -536,7 +537,7 @@ class PrimitiveBounds:
 
         def store() -> None:
             self._store(lower, self._seg_cols, lo)
-            if up is not None:
+            if upper is not None and up is not None:  # up exists exactly when upper does
                 self._store(upper, self._seg_cols, up)
 
         def refine(rb) -> None:

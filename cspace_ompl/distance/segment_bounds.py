@@ -45,6 +45,8 @@ half-length l, axis z) in the obstacle's own frame, and between two segments.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 __all__ = ["SETTLE_GAP", "box_bounds", "box_distance", "box_gap", "box_search",
@@ -204,15 +206,15 @@ def box_bounds(c: np.ndarray, a: np.ndarray, e: np.ndarray,
     step), already exact wherever the closest feature is a face or an end (their lower bound
     then meets the upper one), then :func:`box_search` where they leave more than ``gap``
     (1 + upper) (about a tenth of random Panda-sized pairs: edges and corners)."""
-    return _settle(lambda *x: tangent_search(box_gap, *x, 0), box_search, c, a, e, gap)
+    return _settle(partial(tangent_search, box_gap, steps=0), box_search, c, a, e, gap)
 
 
 def cylinder_bounds(c: np.ndarray, a: np.ndarray, par: np.ndarray, steps: int,
                     gap: float = SETTLE_GAP) -> tuple[np.ndarray, np.ndarray]:
     """The same for solid cylinders (par as :func:`cylinder_gap`): the two tangents, then
     ``steps`` cutting-plane steps (:func:`tangent_search`) where they leave a gap."""
-    return _settle(lambda *x: tangent_search(cylinder_gap, *x, 0),
-                   lambda *x: tangent_search(cylinder_gap, *x, steps), c, a, par, gap)
+    return _settle(partial(tangent_search, cylinder_gap, steps=0),
+                   partial(tangent_search, cylinder_gap, steps=steps), c, a, par, gap)
 
 
 def tangent_search(gap, c: np.ndarray, a: np.ndarray, par: np.ndarray,
