@@ -210,7 +210,11 @@ def random_end_problems(folder: str | Path, robot: Any, limit: int, seed: int = 
 def warm_up(problem: Problem, modes: Sequence[str] = MODES) -> dict[str, float]:
     """Plan ``problem`` once in every mode, untimed by the sweep; returns the seconds each took
     (the certified one includes compiling or loading the numba kernels)."""
+    from ompl import util as ou
+
     from ..planning import plan
+
+    ou.setLogLevel(ou.LOG_NONE)
 
     out = {}
     for mode in modes:
