@@ -122,13 +122,19 @@ def _wrong_cells(sw: SliderWall, m) -> int:
 
 
 def _wrong_lookups(sw: SliderWall, m, faces: np.ndarray, scale: float) -> int:
-    """Lookups labelled wrongly at every face ± the margins' offsets and densely between."""
-    X = np.concatenate([(faces[:, None] + face_offsets(scale)[None, :]).ravel(),
-                        dense_x(0.0, SLIDER_TRAVEL, 4001)])
-    X = X[(X >= 0) & (X <= SLIDER_TRAVEL)]
+    """Lookups labelled wrongly at every face ± the margins' offsets and densely between, by the
+    batched ``labels`` and (at the faces) by ``point_lookup``, the validity checkers' path."""
+    near = (faces[:, None] + face_offsets(scale)[None, :]).ravel()
+    near = near[(near >= 0) & (near <= SLIDER_TRAVEL)]
+    X = np.concatenate([near, dense_x(0.0, SLIDER_TRAVEL, 4001)])
     lab = m.labels(_points(X))
-    d = sw.distance(X)
-    return int(((lab == FREE) & (d <= 0)).sum() + ((lab == OCC) & (d > 0)).sum())
+    one = m.point_lookup(refine=False)
+    lab_one = np.array([one([x, 0.0]) for x in near.tolist()])
+    wrong = 0
+    for x, lb in ((X, lab), (near, lab_one)):
+        d = sw.distance(x)
+        wrong += int(((lb == FREE) & (d <= 0)).sum() + ((lb == OCC) & (d > 0)).sum())
+    return wrong
 
 
 def _wrong_walks(sw: SliderWall, m) -> int:
@@ -146,9 +152,12 @@ def _wrong_walks(sw: SliderWall, m) -> int:
     return bad
 
 
-def _faces(m) -> np.ndarray:
+def _faces(m, sw: SliderWall) -> np.ndarray:
+    """The x of every exported cell face within three grid cells of the wall (where a margin
+    decides a label; farther faces are decided by metres, not margins)."""
     lo, hi, _ = m.leaves()
-    return np.unique(np.concatenate([lo[:, 0], hi[:, 0]]))
+    x = np.unique(np.concatenate([lo[:, 0], hi[:, 0]]))
+    return x[np.abs(x - sw.contact) < 3 * H]
 
 
 BUILDERS = {"grid": _grid, "tree": _tree, "covering": _covering}
@@ -175,7 +184,7 @@ def test_maps_from_a_backend_at_its_tolerance_are_sound(kind, bound):
             labs = m.leaves()[2]
             assert (labs == FREE).any() and (labs == OCC).any()
             assert _wrong_cells(sw, m) == 0, (kind, bound, sign, gap)
-            assert _wrong_lookups(sw, m, _faces(m), I) == 0, (kind, bound, sign, gap)
+            assert _wrong_lookups(sw, m, _faces(m, sw), I) == 0, (kind, bound, sign, gap)
             if sign == 1:  # walks only read FREE certificates
                 assert _wrong_walks(sw, m) == 0, (kind, bound, sign, gap)
 
@@ -186,7 +195,7 @@ def test_maps_from_a_backend_beyond_its_tolerance_are_caught(kind):
     oracle says so: the tests above would see a missing margin."""
     for sign in (1, -1):
         sw, m = BUILDERS[kind](_contact_for(kind, sign * GAPS[0]), BEYOND, "link", sign)
-        assert _wrong_cells(sw, m) > 0 and _wrong_lookups(sw, m, _faces(m), I) > 0, (kind, sign)
+        assert _wrong_cells(sw, m) > 0 and _wrong_lookups(sw, m, _faces(m, sw), I) > 0, (kind, sign)
         if sign == 1:
             assert _wrong_walks(sw, m) > 0, kind
 
