@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import math
+
 from adversarial import (SLIDER_TRAVEL, PerturbedBackend, SliderWall, dense_x, face_offsets,
                          grid_contact, perturbed)
 from cspace_ompl.bounds import DisplacementBound
@@ -27,7 +29,11 @@ from cspace_ompl.maps.cells import Label, make_certifier
 from cspace_ompl.maps.covering import SampleCovering
 from cspace_ompl.maps.grid import INFLATION, UniformGrid
 from cspace_ompl.maps.tree import CellTree
+import cspace_ompl.segment as segment_mod
+from cspace_ompl.robot import load_robot
+from cspace_ompl.scene import Scene
 from cspace_ompl.segment import certify_segment
+from scene_helpers import planar_box
 
 FREE, OCC = int(Label.FREE), int(Label.OCCUPIED)
 BOUNDS = ("global", "joint", "link")
@@ -232,3 +238,40 @@ def test_segments_from_a_backend_beyond_its_tolerance_are_caught():
     b = DisplacementBound.build(sw.robot, dist.pairs, "link")
     res = certify_segment(dist, b, np.zeros(2), np.array([sw.contact + 1.5 * TOL, 0.0]))
     assert res.certified and sw.distance(sw.contact + 1.5 * TOL) < 0
+
+
+# ------------------------------------------------------------------- local radii in segments
+ELBOW = math.pi / 2
+TIP = math.hypot(1.0, 0.7)  #: the 2R arm's tip radius about joint 1 at that elbow angle [m]
+Q1_TIP_ON_X = -math.atan(0.7)  #: joint 1 putting the tip on the +x axis
+SWEEPS = ((-0.3, 0.3), (-0.3, 0.1), (-0.05, 0.37), (-0.2, 0.013))
+
+
+@pytest.mark.parametrize("mode", ["piece", "whole"])
+def test_local_radii_segments_never_cross_a_post(mode, monkeypatch):
+    """The 2R arm, elbow at pi/2, joint 1 sweeping the tip across a 2 cm post on the +x axis:
+    the configuration-free bound (both lengths) fails there and the local radii (the tip's own
+    radius, 1.22 m) decide, tightly (the tip moves straight at the post's side faces). A post
+    0.1 mm or 1 mm into the tip's circle is never certified, and the oracle (an honest planar
+    backend, every 1e-5 rad) finds the collision; 1 mm and 1 cm outside it every sweep is
+    certified, with fewer queries than without local radii (so the local retry is what
+    certified it). Distances one tolerance too far (the adversarial backend)."""
+    monkeypatch.setattr(segment_mod, "LOCAL_SEGMENT_MODE", mode)
+    robot = load_robot("configs/robots/planar_2r.yaml")
+    for depth in (1e-4, 1e-3, -1e-3, -1e-2):
+        scene = Scene((planar_box("post", TIP - depth, TIP + 0.2, -0.01, 0.01),), planar=True)
+        honest = ExactDistance(robot, scene, "planar")
+        dist = perturbed(ExactDistance(robot, scene, "planar"))
+        local = DisplacementBound.build(robot, dist.pairs, "link", local=True)
+        plain = DisplacementBound.build(robot, dist.pairs, "link", local=False)
+        for lo, hi in SWEEPS:
+            qa = np.array([Q1_TIP_ON_X + lo, ELBOW])
+            qb = np.array([Q1_TIP_ON_X + hi, ELBOW])
+            T = np.linspace(0.0, 1.0, int((hi - lo) / 1e-5) + 2)
+            collides = bool((honest.distance_batch(qa + T[:, None] * (qb - qa)) <= 0).any())
+            assert collides == (depth > 0)
+            res = certify_segment(dist, local, qa, qb)
+            assert not (res.certified and collides), (mode, depth, lo, hi)
+            if not collides:
+                assert res.certified, (mode, depth, lo, hi, res.reason)
+                assert res.queries < certify_segment(dist, plain, qa, qb).queries
