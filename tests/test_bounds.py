@@ -62,6 +62,7 @@ def test_point_speed_never_exceeds_joint_radius(robot):
                 if R[g, j] > 0:
                     worst = max(worst, speed / R[g, j])
     print(f"{robot.name}: largest speed / R ratio {worst:.3f}")
+    assert worst > 0.9  # the probes reach the bound: it is tested where it is tight
 
 
 def test_sampled_displacement_within_rho(robot):
@@ -78,6 +79,7 @@ def test_sampled_displacement_within_rho(robot):
         ratios.extend((found[moved] / rho[moved]).tolist())
     print(f"{robot.name}: tightness (sampled max displacement / rho) median {np.median(ratios):.2f}, "
           f"max {np.max(ratios):.2f}")
+    assert np.max(ratios) > 0.5  # the samples come near the bound somewhere
 
 
 def test_link_joint_global_order():

@@ -24,12 +24,10 @@ FREE, OCC, UNK = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
 
 
 # ----------------------------------------------------------------------------- fixtures
-def fast_backend(robot, scene) -> ExactDistance:
-    """The planar backend when it is available (fast, exact), else coal."""
-    try:
-        return ExactDistance(robot, scene, "planar")
-    except Exception:  # the planar backend may not handle this robot / scene
-        return ExactDistance(robot, scene, "coal")
+def planar(robot, scene) -> ExactDistance:
+    """The planar backend (fast, exact); the soundness oracles below are coal, a second backend.
+    No fallback: a robot or scene it refused would make an oracle compare coal with coal."""
+    return ExactDistance(robot, scene, "planar")
 
 
 def certifier(distance: ExactDistance, kind: str = "link") -> Certifier:
@@ -40,7 +38,7 @@ def certifier(distance: ExactDistance, kind: str = "link") -> Certifier:
 def r2():
     robot = load_robot(f"{ROBOTS}/planar_2r.yaml")
     scene = seed_scene()
-    return robot, scene, fast_backend(robot, scene), ExactDistance(robot, scene, "coal")
+    return robot, scene, planar(robot, scene), ExactDistance(robot, scene, "coal")
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +104,7 @@ def test_3link_random_cells_are_sound():
     scene = Scene((planar_box("block", 0.3, 2.5, 0.3, 2.5), planar_box("wall", -2.5, -0.9, -0.5, 0.5),
                    Obstacle("post", "cylinder", (0.15, 2 * PLANAR_HALF_HEIGHT), (-0.4, -1.0, 0.0))),
                   planar=True)
-    grid = UniformGrid.build(certifier(fast_backend(robot, scene)), 16)
+    grid = UniformGrid.build(certifier(planar(robot, scene)), 16)
     rng = np.random.default_rng(3)
     certified = np.flatnonzero(grid.labels_flat != UNK)
     cells = rng.choice(certified, size=min(400, certified.size), replace=False)
@@ -119,13 +117,13 @@ def test_panda_two_joint_slice_is_sound():
              "panda_joint7": 0.8}
     robot = load_robot("panda_collision", joints=["panda_joint2", "panda_joint4"], fixed=fixed)
     scene = Scene((Obstacle("table", "box", (0.8, 1.2, 0.1), (0.65, 0.0, 0.15)),))
-    dist = ExactDistance(robot, scene, "coal")
-    grid = UniformGrid.build(certifier(dist), 32)
-    n_free, n_occ = assert_cells_sound(grid, dist, np.arange(grid.total), 10, seed=5)
+    grid = UniformGrid.build(certifier(ExactDistance(robot, scene, "coal")), 32)
+    # The oracle is python-fcl: another backend than the one that certified.
+    n_free, n_occ = assert_cells_sound(grid, ExactDistance(robot, scene, "fcl"),
+                                       np.arange(grid.total), 10, seed=5)
     # coal's EPA depths are never trusted: OCCUPIED cells here come only from closed-form witness
-    # depths (possibly none); every certified cell of either label was checked above.
-    assert n_free > 100
-    assert n_occ == int(np.count_nonzero(grid.labels_flat == OCC))
+    # depths (capsules against a box); every certified cell of either label was checked above.
+    assert n_free > 100 and n_occ > 20
 
 
 def test_unbuilt_cells_are_unknown(r2):
@@ -214,7 +212,7 @@ def test_face_point_uses_any_certifying_cell(grid64):
 def test_outside_box_is_unknown():
     robot = load_robot(f"{ROBOTS}/planar_3r.yaml")
     scene = Scene((planar_box("wall", 0.9, 1.3, -0.4, 0.5),), planar=True)
-    grid = UniformGrid.build(certifier(fast_backend(robot, scene)), 6)
+    grid = UniformGrid.build(certifier(planar(robot, scene)), 6)
     q = np.array([math.pi + 0.01, 0.0, 0.0])
     assert grid.label_of(q.tolist()) == UNK and grid.labels(q[None])[0] == UNK
     assert grid.label_of([math.nan, 0.0, 0.0]) == UNK
@@ -343,7 +341,7 @@ def test_segment_through_a_corner_is_conservative(r2):
 def test_segment_leaving_the_box(r2):
     robot = load_robot(f"{ROBOTS}/planar_3r.yaml")
     scene = Scene((planar_box("wall", 0.9, 1.3, -0.4, 0.5),), planar=True)
-    grid = UniformGrid.start(certifier(fast_backend(robot, scene)), 6)
+    grid = UniformGrid.start(certifier(planar(robot, scene)), 6)
     grid.labels_flat[:] = FREE
     qa = np.array([3.0, 0.0, 0.0])
     qb = np.array([3.3, 0.0, 0.0])  # beyond the joint limit pi: revolute joints do not wrap
@@ -413,7 +411,7 @@ def test_vectorised_walk_equals_scalar_walk(grid64):
 def test_walks_agree_in_three_dimensions():
     robot = load_robot(f"{ROBOTS}/planar_3r.yaml")
     scene = Scene((planar_box("wall", 0.9, 1.3, -0.4, 0.5),), planar=True)
-    grid = UniformGrid.build(certifier(fast_backend(robot, scene)), 20)
+    grid = UniformGrid.build(certifier(planar(robot, scene)), 20)
     rng = np.random.default_rng(17)
     for _ in range(80):
         qa = rng.uniform(-3.1, 3.1, 3)

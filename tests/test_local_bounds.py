@@ -229,6 +229,8 @@ def test_radius_claim_sampled(robot):
             if pos.any():
                 worst = max(worst, float(np.max(d[pos] / Rl[i][pos])))
     print(f"{robot.name}: largest sampled distance-to-axis / Rl {worst:.2f}")
+    if not all(j.kind == PRISMATIC for j in robot.planning_joints):  # no axis to measure from
+        assert worst > 0.9  # the samples reach the radius: the claim is tested where it is tight
 
 
 def test_point_speed_within_local_radius(robot):
@@ -274,6 +276,7 @@ def test_sampled_displacement_within_local_rho(robot):
                     ratios_g.append(disp / rho_g[g])
     print(f"{robot.name}: sampled displacement / rho median, local {np.median(ratios_l):.2f} "
           f"vs global {np.median(ratios_g):.2f}")
+    assert np.median(ratios_l) > 0.2 and np.median(ratios_l) >= np.median(ratios_g) - 1e-9
 
 
 def test_two_centres_for_a_segment_piece(robot):
@@ -402,10 +405,11 @@ def test_local_segments_sound_and_never_worse(robot_name, scene, segment_mode, t
     arm = (_continuous_arm(tmp_path_factory) if robot_name == "continuous"
            else load_robot(robot_name))
     dist = ExactDistance(arm, scene, "planar")
+    oracle = ExactDistance(arm, scene, "coal")  # not the backend that certified
     bg = DisplacementBound.build(arm, dist.pairs, "link", local=False)
     bl = DisplacementBound.build(arm, dist.pairs, "link", local=True)
     rng = np.random.default_rng(3)
-    fewer = 0
+    fewer = n_cert = 0
     for i in range(40):
         qa = rng.uniform(arm.lower, arm.upper)
         qb = arm.wrap(qa + rng.uniform(-1, 1, arm.n) * (2.5 if i % 2 else 0.6))
@@ -416,11 +420,14 @@ def test_local_segments_sound_and_never_worse(robot_name, scene, segment_mode, t
         if rg.certified:
             assert rl.certified
         if rl.certified:
-            assert not _dense_collides(dist, qa, qb), (qa, qb)
+            n_cert += 1
+            assert not _dense_collides(oracle, qa, qb), (qa, qb)
         if rl.collision_at is not None:
-            assert dist.in_collision(rl.collision_at)
+            assert oracle.in_collision(rl.collision_at)
             np.testing.assert_array_equal(rl.collision_at, rg.collision_at)
-    print(f"{arm.name} ({segment_mode}): {fewer} of 40 segments took fewer queries")
+    print(f"{arm.name} ({segment_mode}): {fewer} of 40 segments took fewer queries, "
+          f"{n_cert} certified")
+    assert n_cert >= 8
 
 
 def test_local_segments_panda(segment_mode):

@@ -135,9 +135,18 @@ def test_start_or_goal_in_collision(seed):
 
 
 def test_discrete_motions_never_raise(seed):
+    """A discrete motion check (0.2 rad) proves nothing, so its path goes through the certified
+    verification, whose verdict agrees with an independent dense check (coal): certified paths
+    are free; otherwise it names a segment, and a collision it reports is one."""
     r = plan(seed, approx="exact", motion=0.2, seed=0, time=2.0)
     assert r.found
-    assert isinstance(r.verification.certified, bool)  # verified, whatever the answer
+    v = r.verification
+    if v.certified:
+        assert v.first_bad_segment is None and dense_free(seed, r.path, backend="coal")
+    else:
+        assert 0 <= v.first_bad_segment < len(r.path) - 1
+        if v.collision_at is not None:
+            assert ExactDistance(seed.robot, seed.scene, "coal").in_collision(v.collision_at)
 
 
 def test_verify_reports_the_bad_segment(seed):
