@@ -174,11 +174,6 @@ def table_scene() -> Scene:
     ))
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda_collision")
-
-
 def test_coal_and_fcl_agree_on_panda(panda):
     scene = table_scene()
     coal_d, fcl_d = ExactDistance(panda, scene, "coal"), ExactDistance(panda, scene, "fcl")

@@ -159,11 +159,6 @@ def _run(loader: str, name: str, content: bytes, extra: dict[str, bytes] | None 
         _load(loader, root / name, panda)
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda_collision")
-
-
 @SETTINGS
 @given(doc=st.one_of(robot_doc, any_doc), as_json=st.booleans())
 def test_robot_yaml_documents(doc, as_json):

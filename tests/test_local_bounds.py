@@ -15,7 +15,6 @@ import cspace_ompl.segment as segment_mod
 from cspace_ompl.bounds import (_LOCAL_FP_SLACK, DisplacementBound, LocalRadii, _axis_bases,
                                 _probe_points, hull_points, joint_radii, local_radii_pay)
 from cspace_ompl.distance import ExactDistance, build_pairs
-from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import PRISMATIC, _finish, load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 from cspace_ompl.segment import (DistanceCache, _local_retry, _Pieces, certify_segment,
@@ -430,9 +429,9 @@ def test_local_segments_sound_and_never_worse(robot_name, scene, segment_mode, t
     assert n_cert >= 8
 
 
-def test_local_segments_panda(segment_mode):
+def test_local_segments_panda(segment_mode, panda_problem):
     """Panda segments: same verdicts as without local radii, never more queries, fewer overall."""
-    problem = load_problem("configs/problems/panda_table_shelf.yaml")
+    problem = panda_problem
     r = problem.robot
     dist = ExactDistance(r, problem.scene, "coal")
     bg = DisplacementBound.build(r, dist.pairs, "link", local=False)

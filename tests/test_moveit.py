@@ -33,12 +33,6 @@ BACKENDS = ("coal", "fcl")
 
 
 @pytest.fixture(scope="module")
-def panda():
-    """example-robot-data's Panda (loading it costs seconds: once per module)."""
-    return load_robot("panda_collision")
-
-
-@pytest.fixture(scope="module")
 def problem(panda):
     return load_problem(PROBLEM, robot=panda)
 

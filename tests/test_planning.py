@@ -67,12 +67,12 @@ def test_inner_paths_three_link():
 
 
 @pytest.mark.heavy
-def test_inner_paths_panda():
-    check_inner(load_problem("configs/problems/panda_table_shelf.yaml"), [0, 1, 2])
+def test_inner_paths_panda(panda_problem):
+    check_inner(panda_problem, [0, 1, 2])
 
 
-def test_inner_path_panda_one_seed():
-    problem = load_problem("configs/problems/panda_table_shelf.yaml")
+def test_inner_path_panda_one_seed(panda_problem):
+    problem = panda_problem
     r = plan(problem, approx="inner", seed=0, time=10.0)
     assert r.found and r.verification.certified
     assert dense_free(problem, r.path, step=5e-3)  # 5 mrad keeps the default run fast
