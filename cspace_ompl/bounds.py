@@ -948,6 +948,13 @@ def _probe_points(shape) -> np.ndarray:
     elif kind == "Box":
         hs = np.asarray(shape.halfSide)
         pts += [hs * np.array([a, b, c]) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]
+    elif kind in ("Cylinder", "Cone"):
+        h, r = shape.halfLength, shape.radius
+        rims = (-h, h) if kind == "Cylinder" else (-h,)  # a cone's base rim and its apex at +h
+        pts += [np.array([x, y, z]) for z in rims for x, y in ((r, 0), (-r, 0), (0, r), (0, -r))]
+        pts += [np.array([0, 0, h])] if kind == "Cone" else []
+    elif kind == "Ellipsoid":
+        pts += [s * e for s in (-1, 1) for e in np.diag(np.asarray(shape.radii))]
     elif hasattr(shape, "vertices"):
         v = np.asarray(shape.vertices())
         if v.size:

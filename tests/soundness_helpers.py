@@ -20,6 +20,7 @@ def certifier(distance: ExactDistance, kind: str = "link") -> Certifier:
     """The certifier of ``distance`` with a bound of ``kind``."""
     return Certifier(distance, DisplacementBound.build(distance.robot, distance.pairs, kind))
 
+
 def dense_min_distance(dist: ExactDistance, qa, qb, step: float = 1e-3) -> float:
     """Smallest exact distance along the segment qa -> qb (robot.difference), every ``step`` rad."""
     qa = np.asarray(qa, dtype=np.float64)
@@ -28,7 +29,31 @@ def dense_min_distance(dist: ExactDistance, qa, qb, step: float = 1e-3) -> float
     T = np.linspace(0.0, 1.0, max(k, 2))
     return float(dist.distance_batch(qa + T[:, None] * dq).min())
 
+
 def angle_gap(a, b) -> np.ndarray:
     """|a - b| on the circle [rad]."""
     d = np.abs(np.asarray(a) - np.asarray(b)) % (2 * math.pi)
     return np.minimum(d, 2 * math.pi - d)
+
+
+def ball_boundary_probes(cov, rng, per_ball: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Points at 1 - 1e-9 of each certified ball's radius (a :class:`SampleCovering`'s), along
+    each axis and random directions, within the joint limits, and their balls' labels."""
+    C, R, L, _ = cov.balls()
+    robot = cov.robot
+    W = cov.ball_weights()
+    pts, lab = [], []
+    for i in np.flatnonzero(L != UNK):
+        w = W[i]
+        for k in range(per_ball):
+            if k < 2 * robot.n and k < per_ball // 2:
+                v = np.zeros(robot.n)
+                v[k % robot.n] = 1.0 if k < robot.n else -1.0
+            else:
+                v = rng.normal(size=robot.n)
+            v = v / (np.abs(v) @ w) if cov.metric == "l1" else v / (w[0] * np.linalg.norm(v))
+            x = C[i] + v * R[i] * (1 - 1e-9)
+            if np.all(x >= robot.lower) and np.all(x <= robot.upper):
+                pts.append(x)
+                lab.append(L[i])
+    return np.array(pts), np.array(lab)

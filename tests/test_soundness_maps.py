@@ -22,7 +22,7 @@ from cspace_ompl.maps.tree import CellTree
 from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import Obstacle, Scene
 from scene_helpers import planar_box
-from soundness_helpers import FREE, H, OCC, UNK, certifier
+from soundness_helpers import FREE, H, OCC, UNK, ball_boundary_probes, certifier
 
 
 def test_thick_self_colliding_arm_grid_is_sound_at_its_margins(thick3):
@@ -51,28 +51,6 @@ def test_thick_self_colliding_arm_grid_is_sound_at_its_margins(thick3):
             assert np.all(d > 0) if label == FREE else np.all(d < 0), (label, oracle.name)
 
 
-def _ball_boundary_probes(cov: SampleCovering, rng, per_ball: int = 8):
-    """Points at 1 - 1e-9 of each certified ball's radius, along each axis and random directions."""
-    C, R, L, _ = cov.balls()
-    robot = cov.robot
-    W = cov.ball_weights()
-    pts, lab = [], []
-    for i in np.flatnonzero(L != UNK):
-        w = W[i]
-        for k in range(per_ball):
-            if k < 2 * robot.n and k < per_ball // 2:
-                v = np.zeros(robot.n)
-                v[k % robot.n] = 1.0 if k < robot.n else -1.0
-            else:
-                v = rng.normal(size=robot.n)
-            v = v / (np.abs(v) @ w) if cov.metric == "l1" else v / (w[0] * np.linalg.norm(v))
-            x = C[i] + v * R[i] * (1 - 1e-9)
-            if np.all(x >= robot.lower) and np.all(x <= robot.upper):
-                pts.append(x)
-                lab.append(L[i])
-    return np.array(pts), np.array(lab)
-
-
 def test_panda_covering_balls_hold_up_to_their_boundaries(panda_problem):
     """A batched Panda covering (free balls, witness-certified occupied balls), certified from one
     coal object: probes at the balls' boundaries agree with every label by another coal object's
@@ -81,7 +59,7 @@ def test_panda_covering_balls_hold_up_to_their_boundaries(panda_problem):
     p = panda_problem
     cov = SampleCovering.start(certifier(ExactDistance(p.robot, p.scene, "coal")), samples=500,
                                seed=3).build()
-    P, lab = _ball_boundary_probes(cov, np.random.default_rng(0))
+    P, lab = ball_boundary_probes(cov, np.random.default_rng(0))
     assert (lab == FREE).sum() > 500 and (lab == OCC).sum() > 200
     oracle = ExactDistance(p.robot, p.scene, "coal")
     hit = oracle.in_collision_batch(P)
