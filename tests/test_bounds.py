@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cspace_ompl.bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, certify_segment_pairs,
+from cspace_ompl.bounds import (FREE, OCCUPIED, UNKNOWN, DisplacementBound, certified_margin,
+                                certify_segment_pairs,
                                 classify_cells, joint_radii, sampled_max_displacement,
                                 segment_ends_clear)
 from cspace_ompl.distance import ExactDistance, build_pairs
@@ -161,3 +162,44 @@ def test_segment_rule_is_strict_to_the_ulp():
     rows = certify_segment_pairs(np.vstack([Da, Da]), np.vstack([Db, Db * 0]), below[0], tol)
     assert rows.tolist() == [True, False]
     assert certify_segment_pairs(np.zeros((4, 0)), np.zeros((4, 0)), np.zeros(0), tol).all()
+
+
+# ------------------------------------------------------------------ the rules, exactly
+def test_rules_are_strict_at_their_boundaries():
+    """FREE needs D - tol > B, OCCUPIED -D - tol > B, a segment Da + Db - 2 tol > B: equality
+    proves only d >= 0, and touching is a collision. Exactly representable numbers."""
+    depth = np.array([True])
+    assert classify_cells(np.array([[1.5]]), np.array([[1.0]]), 0.5, depth)[0] == UNKNOWN
+    assert classify_cells(np.array([[1.5 + 2 ** -40]]), np.array([[1.0]]), 0.5, depth)[0] == FREE
+    assert classify_cells(np.array([[-1.5]]), np.array([[1.0]]), 0.5, depth)[0] == UNKNOWN
+    assert classify_cells(np.array([[-1.5 - 2 ** -40]]), np.array([[1.0]]), 0.5, depth)[0] == OCCUPIED
+    one = np.array([[1.0]])
+    assert not certify_segment_pairs(one, one, np.array([[1.0]]), 0.5)[0]
+    assert certify_segment_pairs(one, one, np.array([[1.0 - 2 ** -40]]), 0.5)[0]
+    assert not segment_ends_clear(np.array([[0.5]]), np.array([[2.0]]), 0.5)[0]
+
+
+def test_rules_keep_their_types_and_shapes():
+    """Labels are uint8 (the cell-file values), verdicts bool; no pair at all certifies FREE
+    with an infinite margin; the segment rules take any leading shape (..., P), one pair
+    vector (P,) included."""
+    rng = np.random.default_rng(0)
+    D, B = rng.uniform(-1, 1, (5, 3)), rng.uniform(0, 0.5, (5, 3))
+    assert classify_cells(D, B, 0.1, np.ones(3, bool)).dtype == np.uint8
+    empty = classify_cells(np.zeros((4, 0)), np.zeros((4, 0)), 0.1, np.ones(0, bool))
+    assert empty.dtype == np.uint8 and np.all(empty == FREE)
+    np.testing.assert_array_equal(certified_margin(np.zeros((4, 0)), np.zeros((4, 0)), 0.1),
+                                  np.full(4, np.inf))
+    np.testing.assert_allclose(certified_margin(D, B, 0.1), (D - 0.1 - B).min(axis=1))
+    Da, Db = rng.uniform(0, 2, (2, 3, 4)), rng.uniform(0, 2, (2, 3, 4))
+    Bs = rng.uniform(0, 0.6, (2, 3, 4))
+    Da[1, 2, 0], Bs[0, 1, 3] = 0.05, 10.0  # an end not clear, a bound too large
+    got = certify_segment_pairs(Da, Db, Bs, 0.1)
+    want = ((Da > 0.1) & (Db > 0.1) & (Da + Db - 0.2 > Bs)).all(axis=-1)
+    assert got.dtype == bool and got.shape == (2, 3) and np.array_equal(got, want)
+    assert want.any() and not want.all()
+    assert np.array_equal(segment_ends_clear(Da, Db, 0.1), ((Da > 0.1) & (Db > 0.1)).all(axis=-1))
+    assert certify_segment_pairs(Da[0, 0], Db[0, 0], Bs[0, 0], 0.1) == want[0, 0]
+    none = certify_segment_pairs(np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)), 0.1)
+    assert none.dtype == bool and none.shape == (3,) and none.all()
+    assert certify_segment_pairs(np.zeros(0), np.zeros(0), np.zeros(0), 0.1).shape == ()
