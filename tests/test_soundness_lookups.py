@@ -268,3 +268,47 @@ def test_grid_walk_visits_every_cell_the_segment_meets(prob, res, count):
                     opts.append({k % N if grid.wraps[j] else min(max(k, 0), N - 1) for k in ks})
                 assert any(int(np.dot(c, grid.strides)) in cells for c in itertools.product(*opts)), \
                     (qa.tolist(), qb.tolist(), t.tolist())
+
+
+@pytest.mark.parametrize("kind", ["grid", "tree"])
+def test_walks_through_cell_corners_only_vouch_for_free_points(kind):
+    """Segments through corners of FREE cells where a non-FREE cell meets them (touching the
+    segment only at the corner when it is off the diagonal), both diagonals, both directions.
+    The grid refuses every one (its documented rule: every cell touching a corner the segment
+    passes through must be FREE). The tree certifies some: then every point of the segment (the
+    corner itself and 1e-12 either side included) lies in the closed box of a FREE leaf (checked
+    from the exported boxes, not by the walk's own lookup) and is free by coal."""
+    p = load_problem("configs/problems/seed_2r.yaml")
+    cert = certifier(ExactDistance(p.robot, p.scene, "planar"))
+    m = UniformGrid.build(cert, 32) if kind == "grid" else CellTree.start(cert, r_min=0.05).build()
+    coal = ExactDistance(p.robot, p.scene, "coal")
+    lo, hi, lab = m.leaves()
+    flo, fhi = lo[lab == FREE], hi[lab == FREE]
+    free_corners = np.unique(np.vstack([np.where(np.array(c, bool), fhi, flo)
+                                        for c in itertools.product((0, 1), repeat=2)]), axis=0)
+    # corners a non-FREE cell meets: a point just off the corner (beyond the grid's near-face
+    # band) is not FREE
+    off = np.array(list(itertools.product((-1e-5, 1e-5), repeat=2)))
+    near = np.stack([m.labels(free_corners + o) for o in off], axis=1)
+    corners = free_corners[(near != FREE).any(axis=1) & (near == FREE).any(axis=1)]
+    corners = corners[np.all((corners > p.robot.lower) & (corners < p.robot.upper), axis=1)]
+    assert corners.shape[0] > 20
+    rng = np.random.default_rng(1)
+    S = np.concatenate([np.linspace(0.0, 1.0, 801), [0.5 - 1e-12, 0.5 + 1e-12]])
+    certified = 0
+    for c in corners[rng.permutation(corners.shape[0])[:60]]:
+        for d in ((1.0, 1.0), (1.0, -1.0)):
+            step = np.array(d) * 10 ** rng.uniform(-4, -1.5)
+            for a, b in ((c - step, c + step), (c + step, c - step)):
+                if not m.segment_in_inner(a, b):
+                    continue
+                certified += 1
+                Q = a + S[:, None] * (b - a)
+                slack = 1e-12
+                held = ((Q[:, None, :] >= flo[None] - slack) & (Q[:, None, :] <= fhi[None] + slack)).all(axis=2)
+                assert held.any(axis=1).all(), (kind, a.tolist(), b.tolist())
+                assert not coal.in_collision_batch(Q).any(), (kind, a.tolist(), b.tolist())
+    if kind == "grid":
+        assert certified == 0
+    else:
+        assert certified > 10
