@@ -454,7 +454,7 @@ def test_local_segments_panda(segment_mode, panda_problem):
     assert done == 12 and total_l < total_g
 
 
-def test_end_axis_distances_are_cached():
+def test_end_axis_distances_are_cached(segment_mode):
     r = load_robot("configs/robots/planar_2r.yaml")
     scene = Scene((_box2d("upper", -0.3, 0.3, 0.5, 0.8),), planar=True)
     dist = ExactDistance(r, scene, "planar")
@@ -547,6 +547,46 @@ def _bisect(dist, bound, qa, qb, levels):
         retry.add(Qm)
         pieces = pieces.halve(dist.pair_distances_batch(Qm))
     return pieces, retry, dq, np.abs(dq) * pieces.width + slack
+
+
+def test_step2b_local_bounds_are_the_documented_formula(segment_mode, tmp_path_factory):
+    """retry.bounds equals its docstring's formula computed here from fresh axis distances:
+    piece mode B^loc = LocalRadii.pair_bounds(min(A(c0), A(c1)), h) with c0, c1 each piece's
+    own evaluated ends (qa and qb themselves at t = 0 and 1); whole mode w B^loc(|dq|) +
+    B^loc(2 e) with the radii of min(A(qa), A(qb)) for |dq| + 2 e. Asked for one piece first,
+    then for all (the rows of configurations already seen), several levels at once; continuous
+    joints 1e6 rad out, so that the rounding allowance e shows at the comparison's precision."""
+    robot = _continuous_arm(tmp_path_factory)
+    scene = Scene((_box2d("east", 0.7, 0.9, -0.3, 0.3),), planar=True)
+    dist = ExactDistance(robot, scene, "planar")
+    bound = DisplacementBound.build(robot, dist.pairs, "link", local=True)
+    local = bound.local
+    rng = np.random.default_rng(12)
+    for levels in (1, 3):
+        qa = rng.uniform(-math.pi, math.pi, robot.n) + 2 * math.pi * 159155
+        qb = qa + rng.uniform(-1.0, 1.0, robot.n)
+        pieces, retry, dq, h = _bisect(dist, bound, qa, qb, levels)
+        k = pieces.t0.size
+        hk = np.broadcast_to(h, (k, robot.n))
+        first = retry.bounds(pieces, np.array([k - 1]), hk[-1:])
+        got = retry.bounds(pieces, np.arange(k), hk)
+        np.testing.assert_array_equal(first[0], got[-1])
+        slack = rounding_slack(qa, qb, dq)
+        assert slack.min() > 1e-9
+        if segment_mode == "piece":
+            def at(t):
+                return qa if t == 0.0 else qb if t == 1.0 else segment_points(qa, dq, np.array([t]))[0]
+            C0 = np.stack([at(t) for t in pieces.t0])
+            C1 = np.stack([at(t + pieces.width) for t in pieces.t0])
+            A = np.minimum(local.axis_distances(C0), local.axis_distances(C1))
+            want = local.pair_bounds(A, hk)
+        else:
+            A = local.axis_distances(np.stack([qa, qb]))
+            Rw = local.radii(np.minimum(A[0], A[1])[None], np.abs(dq) + slack)
+            B = local.pair_bounds_with(np.concatenate([Rw, Rw]), np.stack([np.abs(dq), slack]))
+            want = np.broadcast_to(pieces.width * B[0] + B[1], got.shape)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
+        assert np.all(want > 0)
 
 
 def _tree_scene():

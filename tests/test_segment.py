@@ -370,3 +370,22 @@ def test_a_passed_deadline_certifies_nothing_it_has_not_proved(arm, seed_scene):
     for bad in (0.0, -1.0, float("nan"), 1e-9):
         with pytest.raises(ConfigError, match="min_length"):
             certify_segment(dist, bound, qa, qb, min_length=bad)
+
+
+def test_rounding_slack_is_the_documented_allowance():
+    """Step 4's 2 e_j = 16 eps (|qa_j| + |qb_j| + |dq_j|), every term with its own sign."""
+    qa, qb = np.array([1.0, -3.0, 0.0]), np.array([-2.0, 1e15, 4.0])
+    dq = np.array([0.5, -2.0, 3.0])
+    eps = np.finfo(np.float64).eps
+    np.testing.assert_array_equal(rounding_slack(qa, qb, dq),
+                                  16 * eps * (np.abs(qa) + np.abs(qb) + np.abs(dq)))
+
+
+def test_pieces_exactly_min_length_long_are_still_bisected():
+    """Step 5 stops a segment at pieces *shorter* than min_length: one exactly that long is
+    halved once more (powers of two: exact arithmetic)."""
+    whole = _Pieces.whole(np.ones((1, 2)), np.ones((1, 2)))
+    assert not whole.too_short(np.array([0.5]), 0.5)[0] and whole.too_short(np.array([0.5]), 0.75)[0]
+    half = whole.halve(np.ones((1, 2)))
+    np.testing.assert_array_equal(half.too_short(np.array([1.0]), 0.5), [False, False])
+    np.testing.assert_array_equal(half.too_short(np.array([1.0]), 0.5 + 2 ** -40), [True, True])
