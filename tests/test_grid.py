@@ -135,6 +135,29 @@ def test_unbuilt_cells_are_unknown(r2):
     assert grid.build_progress() == (100, 256)
 
 
+def test_build_steps_at_the_ends(r2):
+    """No queries certify nothing (zero or a negative count); a finished grid answers True at
+    once and certifies nothing more, with or without a certifier; an unfinished one without a
+    certifier says why it cannot go on."""
+    from cspace_ompl.errors import MapFileError
+
+    robot, scene, dist, _ = r2
+    grid = UniformGrid.start(certifier(dist), 8)
+    for q in (0, -5):
+        assert not grid.build_step(q) and grid.build_progress() == (0, 64)
+    assert grid.build_step(10) is False and grid.build_progress() == (10, 64)
+    keep = grid.certifier
+    grid.certifier = None
+    with pytest.raises(MapFileError, match="^this grid was loaded without a certifier and cannot be built further$"):
+        grid.build_step(10)
+    grid.certifier = keep
+    assert grid.build_step(1000) is True
+    before = dist.queries
+    assert grid.build_step(10) is True and dist.queries == before
+    grid.certifier = None
+    assert grid.build_step(10) is True and grid.build_progress() == (64, 64)
+
+
 # ----------------------------------------------------------------------------- cells and lookup
 def test_cells_are_the_partition_not_linspace(r2):
     robot, scene, dist, _ = r2
