@@ -15,7 +15,6 @@ import cspace_ompl.segment as segment_mod
 from cspace_ompl.bounds import (_LOCAL_FP_SLACK, DisplacementBound, LocalRadii, _axis_bases,
                                 _probe_points, hull_points, joint_radii, local_radii_pay)
 from cspace_ompl.distance import ExactDistance, build_pairs
-from cspace_ompl.problem import load_problem
 from cspace_ompl.robot import PRISMATIC, _finish, load_robot
 from cspace_ompl.scene import PLANAR_HALF_HEIGHT, Obstacle, Scene
 from cspace_ompl.segment import (DistanceCache, _local_retry, _Pieces, certify_segment,
@@ -229,6 +228,8 @@ def test_radius_claim_sampled(robot):
             if pos.any():
                 worst = max(worst, float(np.max(d[pos] / Rl[i][pos])))
     print(f"{robot.name}: largest sampled distance-to-axis / Rl {worst:.2f}")
+    if not all(j.kind == PRISMATIC for j in robot.planning_joints):  # no axis to measure from
+        assert worst > 0.9  # the samples reach the radius: the claim is tested where it is tight
 
 
 def test_point_speed_within_local_radius(robot):
@@ -274,6 +275,7 @@ def test_sampled_displacement_within_local_rho(robot):
                     ratios_g.append(disp / rho_g[g])
     print(f"{robot.name}: sampled displacement / rho median, local {np.median(ratios_l):.2f} "
           f"vs global {np.median(ratios_g):.2f}")
+    assert np.median(ratios_l) > 0.2 and np.median(ratios_l) >= np.median(ratios_g) - 1e-9
 
 
 def test_two_centres_for_a_segment_piece(robot):
@@ -402,10 +404,11 @@ def test_local_segments_sound_and_never_worse(robot_name, scene, segment_mode, t
     arm = (_continuous_arm(tmp_path_factory) if robot_name == "continuous"
            else load_robot(robot_name))
     dist = ExactDistance(arm, scene, "planar")
+    oracle = ExactDistance(arm, scene, "coal")  # not the backend that certified
     bg = DisplacementBound.build(arm, dist.pairs, "link", local=False)
     bl = DisplacementBound.build(arm, dist.pairs, "link", local=True)
     rng = np.random.default_rng(3)
-    fewer = 0
+    fewer = n_cert = 0
     for i in range(40):
         qa = rng.uniform(arm.lower, arm.upper)
         qb = arm.wrap(qa + rng.uniform(-1, 1, arm.n) * (2.5 if i % 2 else 0.6))
@@ -416,16 +419,19 @@ def test_local_segments_sound_and_never_worse(robot_name, scene, segment_mode, t
         if rg.certified:
             assert rl.certified
         if rl.certified:
-            assert not _dense_collides(dist, qa, qb), (qa, qb)
+            n_cert += 1
+            assert not _dense_collides(oracle, qa, qb), (qa, qb)
         if rl.collision_at is not None:
-            assert dist.in_collision(rl.collision_at)
+            assert oracle.in_collision(rl.collision_at)
             np.testing.assert_array_equal(rl.collision_at, rg.collision_at)
-    print(f"{arm.name} ({segment_mode}): {fewer} of 40 segments took fewer queries")
+    print(f"{arm.name} ({segment_mode}): {fewer} of 40 segments took fewer queries, "
+          f"{n_cert} certified")
+    assert n_cert >= 8
 
 
-def test_local_segments_panda(segment_mode):
+def test_local_segments_panda(segment_mode, panda_problem):
     """Panda segments: same verdicts as without local radii, never more queries, fewer overall."""
-    problem = load_problem("configs/problems/panda_table_shelf.yaml")
+    problem = panda_problem
     r = problem.robot
     dist = ExactDistance(r, problem.scene, "coal")
     bg = DisplacementBound.build(r, dist.pairs, "link", local=False)
@@ -448,7 +454,7 @@ def test_local_segments_panda(segment_mode):
     assert done == 12 and total_l < total_g
 
 
-def test_end_axis_distances_are_cached():
+def test_end_axis_distances_are_cached(segment_mode):
     r = load_robot("configs/robots/planar_2r.yaml")
     scene = Scene((_box2d("upper", -0.3, 0.3, 0.5, 0.8),), planar=True)
     dist = ExactDistance(r, scene, "planar")
@@ -541,6 +547,46 @@ def _bisect(dist, bound, qa, qb, levels):
         retry.add(Qm)
         pieces = pieces.halve(dist.pair_distances_batch(Qm))
     return pieces, retry, dq, np.abs(dq) * pieces.width + slack
+
+
+def test_step2b_local_bounds_are_the_documented_formula(segment_mode, tmp_path_factory):
+    """retry.bounds equals its docstring's formula computed here from fresh axis distances:
+    piece mode B^loc = LocalRadii.pair_bounds(min(A(c0), A(c1)), h) with c0, c1 each piece's
+    own evaluated ends (qa and qb themselves at t = 0 and 1); whole mode w B^loc(|dq|) +
+    B^loc(2 e) with the radii of min(A(qa), A(qb)) for |dq| + 2 e. Asked for one piece first,
+    then for all (the rows of configurations already seen), several levels at once; continuous
+    joints 1e6 rad out, so that the rounding allowance e shows at the comparison's precision."""
+    robot = _continuous_arm(tmp_path_factory)
+    scene = Scene((_box2d("east", 0.7, 0.9, -0.3, 0.3),), planar=True)
+    dist = ExactDistance(robot, scene, "planar")
+    bound = DisplacementBound.build(robot, dist.pairs, "link", local=True)
+    local = bound.local
+    rng = np.random.default_rng(12)
+    for levels in (1, 3):
+        qa = rng.uniform(-math.pi, math.pi, robot.n) + 2 * math.pi * 159155
+        qb = qa + rng.uniform(-1.0, 1.0, robot.n)
+        pieces, retry, dq, h = _bisect(dist, bound, qa, qb, levels)
+        k = pieces.t0.size
+        hk = np.broadcast_to(h, (k, robot.n))
+        first = retry.bounds(pieces, np.array([k - 1]), hk[-1:])
+        got = retry.bounds(pieces, np.arange(k), hk)
+        np.testing.assert_array_equal(first[0], got[-1])
+        slack = rounding_slack(qa, qb, dq)
+        assert slack.min() > 1e-9
+        if segment_mode == "piece":
+            def at(t):
+                return qa if t == 0.0 else qb if t == 1.0 else segment_points(qa, dq, np.array([t]))[0]
+            C0 = np.stack([at(t) for t in pieces.t0])
+            C1 = np.stack([at(t + pieces.width) for t in pieces.t0])
+            A = np.minimum(local.axis_distances(C0), local.axis_distances(C1))
+            want = local.pair_bounds(A, hk)
+        else:
+            A = local.axis_distances(np.stack([qa, qb]))
+            Rw = local.radii(np.minimum(A[0], A[1])[None], np.abs(dq) + slack)
+            B = local.pair_bounds_with(np.concatenate([Rw, Rw]), np.stack([np.abs(dq), slack]))
+            want = np.broadcast_to(pieces.width * B[0] + B[1], got.shape)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
+        assert np.all(want > 0)
 
 
 def _tree_scene():

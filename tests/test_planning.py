@@ -68,12 +68,12 @@ def test_inner_paths_three_link():
 
 
 @pytest.mark.heavy
-def test_inner_paths_panda():
-    check_inner(load_problem("configs/problems/panda_table_shelf.yaml"), [0, 1, 2])
+def test_inner_paths_panda(panda_problem):
+    check_inner(panda_problem, [0, 1, 2])
 
 
-def test_inner_path_panda_one_seed():
-    problem = load_problem("configs/problems/panda_table_shelf.yaml")
+def test_inner_path_panda_one_seed(panda_problem):
+    problem = panda_problem
     r = plan(problem, approx="inner", seed=0, time=10.0)
     assert r.found and r.verification.certified
     assert dense_free(problem, r.path, step=5e-3)  # 5 mrad keeps the default run fast
@@ -140,9 +140,18 @@ def test_start_or_goal_in_collision(seed):
 
 
 def test_discrete_motions_never_raise(seed):
+    """A discrete motion check (0.2 rad) proves nothing, so its path goes through the certified
+    verification, whose verdict agrees with an independent dense check (coal): certified paths
+    are free; otherwise it names a segment, and a collision it reports is one."""
     r = plan(seed, approx="exact", motion=0.2, seed=0, time=2.0)
     assert r.found
-    assert isinstance(r.verification.certified, bool)  # verified, whatever the answer
+    v = r.verification
+    if v.certified:
+        assert v.first_bad_segment is None and dense_free(seed, r.path, backend="coal")
+    else:
+        assert 0 <= v.first_bad_segment < len(r.path) - 1
+        if v.collision_at is not None:
+            assert ExactDistance(seed.robot, seed.scene, "coal").in_collision(v.collision_at)
 
 
 def test_verify_reports_the_bad_segment(seed):
