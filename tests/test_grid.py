@@ -118,12 +118,17 @@ def test_panda_two_joint_slice_is_sound():
     robot = load_robot("panda_collision", joints=["panda_joint2", "panda_joint4"], fixed=fixed)
     scene = Scene((Obstacle("table", "box", (0.8, 1.2, 0.1), (0.65, 0.0, 0.15)),))
     grid = UniformGrid.build(certifier(ExactDistance(robot, scene, "coal")), 32)
-    # The oracle is python-fcl: another backend than the one that certified.
+    # The oracle is python-fcl (another backend than the one that certified; ~3 ms a query):
+    # the 200 FREE cells with the smallest margins and the 100 OCCUPIED cells with the largest
+    # (closest to the obstacles' surfaces).
+    occ = np.flatnonzero(grid.labels_flat == OCC)
+    free = np.flatnonzero(grid.labels_flat == FREE)
+    tight = [free[np.argsort(grid.margins[free])[:200]], occ[np.argsort(-grid.margins[occ])[:100]]]
     n_free, n_occ = assert_cells_sound(grid, ExactDistance(robot, scene, "fcl"),
-                                       np.arange(grid.total), 10, seed=5)
+                                       np.concatenate(tight), 3, seed=5)
     # coal's EPA depths are never trusted: OCCUPIED cells here come only from closed-form witness
-    # depths (capsules against a box); every certified cell of either label was checked above.
-    assert n_free > 100 and n_occ > 20
+    # depths (capsules against a box).
+    assert free.size > 100 and occ.size > 20 and n_free == 200 and n_occ == min(100, occ.size)
 
 
 def test_unbuilt_cells_are_unknown(r2):
