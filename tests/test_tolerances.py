@@ -205,3 +205,38 @@ def test_a_3d_arm_far_from_the_origin_keeps_its_distances_within_tolerance(tmp_p
     Dn, Df = dn.pair_distances_batch(Q), df.pair_distances_batch(Q)
     assert np.all(Df - df.pair_tolerance <= Dn + dn.pair_tolerance)
     assert np.all(df.pair_tolerance >= ROUNDING * X)
+
+
+@pytest.mark.parametrize("name", ["panda_table_shelf", "ur5_shelf"])
+def test_pair_spans_and_magnitudes_hold_at_sampled_configurations(name):
+    """S_p bounds the distance of pair p's bodies and M_p the norm of their world points at every
+    configuration within the limits (tolerances.pair_bounds): checked against coal's distances and
+    against the bodies' own placements at 300 random configurations and the limits' corners, and
+    tight enough to matter (some pair comes within a factor 3 of its span)."""
+    import pinocchio as pin
+
+    from cspace_ompl.examples import resolve_problem
+    from cspace_ompl.problem import load_problem
+
+    p = load_problem(resolve_problem(name))
+    exact = ExactDistance(p.robot, p.scene, "coal")
+    robot = p.robot
+    rng = np.random.default_rng(0)
+    Q = rng.uniform(robot.lower, robot.upper, size=(300, robot.n))
+    Q = np.vstack([Q, robot.lower, robot.upper])
+    solids = [g.geometry for g in robot.solid_geometry().geometryObjects]
+    b = pair_bounds(robot, p.scene, exact.pairs, solids)
+    D = exact.pair_distances_batch(Q)
+    assert np.all(D <= b.span[None, :] + 1e-9)
+    assert np.max(D / b.span[None, :]) > 1 / 3
+    # Magnitudes: the bodies' frame origins (points of their bounding balls) stay within M_p.
+    data = robot.model.createData()
+    gd = pin.GeometryData(robot.geom_model)
+    reach = np.zeros(len(exact.pairs))
+    for q in Q:
+        pin.framesForwardKinematics(robot.model, data, robot.to_pin(q))
+        pin.updateGeometryPlacements(robot.model, data, robot.geom_model, gd)
+        norms = [float(np.linalg.norm(gd.oMg[g].translation)) for g in range(len(solids))]
+        for k, pair in enumerate(exact.pairs):
+            reach[k] = max(reach[k], norms[pair.a])
+    assert np.all(reach <= b.magnitude + 1e-9)
