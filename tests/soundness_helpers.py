@@ -30,6 +30,20 @@ def dense_min_distance(dist: ExactDistance, qa, qb, step: float = 1e-3) -> float
     return float(dist.distance_batch(qa + T[:, None] * dq).min())
 
 
+def dense_free(problem, path, step: float = 1e-3, backend: str | None = None) -> bool:
+    """Independent check of a path: exact collision tests every ``step`` rad (max-abs joint
+    motion) along every segment, with a distance object of its own."""
+    robot = problem.robot
+    dist = ExactDistance(robot, problem.scene, backend or problem.backend)
+    for qa, qb in zip(path[:-1], path[1:]):
+        dq = robot.difference(qa, qb)
+        k = max(1, int(math.ceil(np.abs(dq).max() / step)))
+        t = np.linspace(0.0, 1.0, k + 1)[:, None]
+        if dist.in_collision_batch(qa[None, :] + t * dq[None, :]).any():
+            return False
+    return True
+
+
 def angle_gap(a, b) -> np.ndarray:
     """|a - b| on the circle [rad]."""
     d = np.abs(np.asarray(a) - np.asarray(b)) % (2 * math.pi)

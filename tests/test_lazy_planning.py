@@ -22,20 +22,11 @@ from cspace_ompl.robot import load_robot
 from cspace_ompl.scene import Scene
 from cspace_ompl.segment import SegmentReason
 from scene_helpers import planar_box
+from soundness_helpers import dense_free
 
 MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
 
 
-def dense_free(problem, path, step=1e-3, backend=None) -> bool:
-    robot = problem.robot
-    dist = ExactDistance(robot, problem.scene, backend or problem.backend)
-    for qa, qb in zip(path[:-1], path[1:]):
-        dq = robot.difference(qa, qb)
-        k = max(1, int(math.ceil(np.abs(dq).max() / step)))
-        t = np.linspace(0.0, 1.0, k + 1)[:, None]
-        if dist.in_collision_batch(qa[None, :] + t * dq[None, :]).any():
-            return False
-    return True
 
 
 @pytest.fixture(scope="module")

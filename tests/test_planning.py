@@ -15,6 +15,7 @@ from cspace_ompl.errors import ConfigError, PlanningError
 from cspace_ompl.maps.selection import MapOptions
 from cspace_ompl.planning import (NO_SO2_PLANNERS, PLANNERS, PlanResult, load_path, plan, save_path, verify)
 from cspace_ompl.problem import load_problem
+from soundness_helpers import dense_free
 
 
 @pytest.fixture(scope="module")
@@ -27,17 +28,6 @@ def narrow():
     return load_problem("configs/problems/narrow_2r.yaml")
 
 
-def dense_free(problem, path, step=1e-3, backend=None) -> bool:
-    """Independent check: exact collision tests every `step` rad (max-abs) along every segment."""
-    robot = problem.robot
-    dist = ExactDistance(robot, problem.scene, backend or problem.backend)
-    for qa, qb in zip(path[:-1], path[1:]):
-        dq = robot.difference(qa, qb)
-        k = max(1, int(math.ceil(np.abs(dq).max() / step)))
-        t = np.linspace(0.0, 1.0, k + 1)[:, None]
-        if dist.in_collision_batch(qa[None, :] + t * dq[None, :]).any():
-            return False
-    return True
 
 
 def check_inner(problem, seeds, **kw):
