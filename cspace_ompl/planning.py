@@ -222,8 +222,9 @@ def certification_tools(distance: ExactDistance) -> CertificationTools:
     """The :class:`CertificationTools` of ``distance`` (built on first use, then kept with it)."""
     tools = _TOOLS.get(distance)
     if tools is None:
-        tools = CertificationTools(DisplacementBound.build(distance.robot, distance.pairs, "link"),
-                                   lower_bound_source(distance))
+        from .ompl import link_bound
+
+        tools = CertificationTools(link_bound(distance), lower_bound_source(distance))
         _TOOLS[distance] = tools
     return tools
 

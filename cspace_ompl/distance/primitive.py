@@ -120,6 +120,22 @@ def compiled_kernels():
     return primitive_kernels
 
 
+#: BatchKinematics of recently used robots, by content hash (immutable once built; a Python
+#: loop over the model's joints, paid once per robot rather than per distance object).
+_KINEMATICS: dict[str, BatchKinematics] = {}
+
+
+def _kinematics(robot: Robot) -> BatchKinematics:
+    """:class:`BatchKinematics` for ``robot``, remembered for the last 32 robots."""
+    key = robot.content_hash()
+    fk = _KINEMATICS.get(key)
+    if fk is None:
+        if len(_KINEMATICS) >= 32:
+            _KINEMATICS.pop(next(iter(_KINEMATICS)))
+        fk = _KINEMATICS[key] = BatchKinematics(robot)
+    return fk
+
+
 def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """Where a first-stage bound ``lo`` below the threshold ``thr`` is worth the closed forms:
     the refined bound can rise to at most ``lo + reach`` (the true distance is at most the centre
@@ -177,7 +193,7 @@ class PrimitiveBounds:
         self.robot, self.scene = robot, scene
         self.pairs = tuple(build_pairs(robot, scene) if pairs is None else pairs)
         self.steps = int(steps)
-        self.fk = BatchKinematics(robot)
+        self.fk = _kinematics(robot)
         self._robot_cores()
         col = {(p.a, p.b, p.self_pair): k for k, p in enumerate(self.pairs)}
         usable = self._usable_obstacles()

@@ -16,6 +16,7 @@ counters stay 0 for Python callbacks).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -82,7 +83,7 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: CertifiedMap |
     _check_space(space, robot)
     if distance is None:
         distance = ExactDistance(robot, problem.scene, backend or problem.backend)
-    bound = DisplacementBound.build(robot, distance.pairs, "link")
+    bound = link_bound(distance)
     mapless = (approx == "inner" and motion in ("auto", "lazy") and map is None
                and map_options.method is None and robot.n >= 3)
     cmap = map
@@ -102,6 +103,21 @@ def install(ss: Any, problem: Any, approx: str = "inner", *, map: CertifiedMap |
     ss.setStateValidityChecker(checker)
     si.setMotionValidator(validator)
     return checker, validator
+
+
+_LINK_BOUNDS: weakref.WeakKeyDictionary[ExactDistance, DisplacementBound] = \
+    weakref.WeakKeyDictionary()
+
+
+def link_bound(distance: ExactDistance) -> DisplacementBound:
+    """The ``link`` displacement bound of ``distance``'s robot and pairs, built once per
+    distance object (the motion validators and the certification of a returned path share it;
+    a bound is an immutable value)."""
+    bound = _LINK_BOUNDS.get(distance)
+    if bound is None:
+        bound = _LINK_BOUNDS[distance] = DisplacementBound.build(distance.robot, distance.pairs,
+                                                                 "link")
+    return bound
 
 
 def _check_space(space: Any, robot: Any) -> None:
@@ -133,5 +149,6 @@ def path_to_array(ss: Any, path: Any) -> np.ndarray:
 
 __all__ = ["APPROXIMATIONS", "CertifiedMotionValidator", "DiscreteMotionValidator", "ExactChecker",
            "InnerChecker", "LazyMotionValidator", "MOTIONS", "MapWalkValidator", "OuterChecker", "install",
+           "link_bound",
            "make_checker", "make_converters", "make_space", "make_validator", "path_to_array",
            "set_state", "space_converters"]
