@@ -59,7 +59,7 @@ import pinocchio as pin
 
 from .distance.base import Pair
 from .errors import ConfigError
-from .robot import PRISMATIC, Robot
+from .robot import PRISMATIC, Robot, per_robot
 
 BOUND_KINDS = ("global", "joint", "link")
 
@@ -118,14 +118,14 @@ _RADII_CACHE: dict[str, np.ndarray] = {}
 
 
 def _cached_joint_radii(robot: Robot) -> np.ndarray:
-    """:func:`joint_radii`, remembered for the last 32 robots (a read-only array)."""
-    key = robot.content_hash()
-    R = _RADII_CACHE.get(key)
-    if R is None:
-        if len(_RADII_CACHE) >= 32:
-            _RADII_CACHE.pop(next(iter(_RADII_CACHE)))
-        R = _RADII_CACHE[key] = joint_radii(robot)
-        R.setflags(write=False)
+    """:func:`joint_radii`, remembered per robot (:func:`~cspace_ompl.robot.per_robot`; a
+    read-only array)."""
+    return per_robot(_RADII_CACHE, robot, _read_only_joint_radii)
+
+
+def _read_only_joint_radii(robot: Robot) -> np.ndarray:
+    R = joint_radii(robot)
+    R.setflags(write=False)
     return R
 
 

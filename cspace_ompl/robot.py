@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -104,6 +105,26 @@ class PlanarSpec:
     kind: str
     links: tuple[float, ...]
     radius: float
+
+
+_T = TypeVar("_T")
+
+#: Robots :func:`per_robot` remembers per cache (the oldest is dropped first).
+PER_ROBOT_CACHE_SIZE = 32
+
+
+def per_robot(cache: dict[str, Any], robot: Robot, build: Callable[[Robot], _T]) -> _T:
+    """``build(robot)``, remembered in ``cache`` by the robot's content hash for the last
+    :data:`PER_ROBOT_CACHE_SIZE` robots: for values that depend on the robot definition only
+    (loops over its chains in Python, paid once per robot rather than per plan). What ``build``
+    returns is shared between callers: it must not be changed after it is built."""
+    key = robot.content_hash()
+    value = cache.get(key)
+    if value is None:
+        if len(cache) >= PER_ROBOT_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        value = cache[key] = build(robot)
+    return value
 
 
 @dataclass

@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..robot import Robot
+from ..robot import Robot, per_robot
 from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
 from .base import Pair, build_pairs
 from .batch_fk import FK_ULPS, BatchKinematics
@@ -120,20 +120,14 @@ def compiled_kernels():
     return primitive_kernels
 
 
-#: BatchKinematics of recently used robots, by content hash (immutable once built; a Python
-#: loop over the model's joints, paid once per robot rather than per distance object).
+#: BatchKinematics of recently used robots (immutable once built).
 _KINEMATICS: dict[str, BatchKinematics] = {}
 
 
 def _kinematics(robot: Robot) -> BatchKinematics:
-    """:class:`BatchKinematics` for ``robot``, remembered for the last 32 robots."""
-    key = robot.content_hash()
-    fk = _KINEMATICS.get(key)
-    if fk is None:
-        if len(_KINEMATICS) >= 32:
-            _KINEMATICS.pop(next(iter(_KINEMATICS)))
-        fk = _KINEMATICS[key] = BatchKinematics(robot)
-    return fk
+    """:class:`BatchKinematics` for ``robot``, remembered per robot
+    (:func:`~cspace_ompl.robot.per_robot`)."""
+    return per_robot(_KINEMATICS, robot, BatchKinematics)
 
 
 def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:

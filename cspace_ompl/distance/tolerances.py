@@ -44,7 +44,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from ..robot import PRISMATIC, Robot
+from ..robot import PRISMATIC, Robot, per_robot
 from ..scene import BOX, CAPSULE, CYLINDER, HALFSPACE, OCTREE, SPHERE, Obstacle, Scene
 from .base import Pair
 
@@ -129,19 +129,18 @@ def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
     return out
 
 
-#: :func:`_ball_frames` of recently used robots, by content hash (a Python loop over every
-#: body's chain: milliseconds for the Panda, paid once per robot rather than per backend).
+#: :func:`_ball_frames` of recently used robots.
 _FRAMES_CACHE: dict[str, list[tuple[np.ndarray, float]]] = {}
 
 
 def _ball_frames(robot: Robot) -> list[tuple[np.ndarray, float]]:
     """Per robot geometry: the ball's centre (3,) [m] and its radius [m] before the body's own
-    radius is added (:func:`robot_balls`; depends on the robot only, remembered for the last 32
-    robots by content hash, the key that the joint radii use too)."""
-    key = robot.content_hash()
-    frames = _FRAMES_CACHE.get(key)
-    if frames is not None:
-        return frames
+    radius is added (:func:`robot_balls`; depends on the robot only, so remembered per robot:
+    :func:`~cspace_ompl.robot.per_robot`)."""
+    return per_robot(_FRAMES_CACHE, robot, _compute_ball_frames)
+
+
+def _compute_ball_frames(robot: Robot) -> list[tuple[np.ndarray, float]]:
     model = robot.model
     data = model.createData()
     mid = np.where(robot.wraps, 0.0, 0.5 * (robot.lower + robot.upper))
@@ -165,9 +164,6 @@ def _ball_frames(robot: Robot) -> list[tuple[np.ndarray, float]]:
         frames.append((np.asarray(o, dtype=np.float64).copy(), reach))
     for c, _ in frames:
         c.setflags(write=False)
-    if len(_FRAMES_CACHE) >= 32:
-        _FRAMES_CACHE.pop(next(iter(_FRAMES_CACHE)))
-    _FRAMES_CACHE[key] = frames
     return frames
 
 
