@@ -163,6 +163,7 @@ class Robot:
     attached_ids: tuple[str, ...] = ()
     self_collision: bool | None = None
     _solid: Any = field(default=None, repr=False, compare=False)
+    _hash: Any = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ planning joints
     @property
@@ -213,13 +214,22 @@ class Robot:
         their convex hulls (:meth:`solid_geometry`): maps certified from the mesh surfaces (before
         0.3) do not match it. Robots without meshes hash as they always did.
         """
+        q_bytes = np.asarray(self.q_fixed, dtype=np.float64).tobytes()
+        memo = self._hash  # (inputs, hash) of the last call: the inputs compared, not trusted
+        if (memo is not None and memo[0][0] == self.source_hash and memo[0][1] is self.geom_model
+                and memo[0][2] == self.planning_joints and memo[0][3] == q_bytes
+                and memo[0][4] == self.self_pairs):
+            return memo[1]
         h = hashlib.sha256(self.source_hash.encode())
         h.update(repr(self.joint_names).encode())
-        h.update(np.asarray(self.q_fixed, dtype=np.float64).tobytes())
+        h.update(q_bytes)
         h.update(repr(self.self_pairs).encode())
         if any(is_mesh(g.geometry) for g in self.geom_model.geometryObjects):
             h.update(SOLID_MESHES.encode())
-        return h.hexdigest()[:16]
+        digest = h.hexdigest()[:16]
+        self._hash = ((self.source_hash, self.geom_model, self.planning_joints, q_bytes,
+                       self.self_pairs), digest)
+        return digest
 
     def solid_geometry(self) -> Any:
         """The collision geometry the distance backends certify: ``geom_model`` with every

@@ -143,17 +143,17 @@ class AllowedCollisions:
         """True when collisions between the bodies named a and b are allowed (MoveIt's rule: an
         entry for the pair decides; else the default entries, both needed when both exist)."""
         key = (a, b) if a < b else (b, a)
-        table = self._table()
+        table, d = self._tables()
         if key in table:
             return table[key]
-        d = dict(self.defaults)
         given = [d[n] for n in (a, b) if n in d]
         return bool(given) and all(given)
 
-    def _table(self) -> dict[tuple[str, str], bool]:
+    def _tables(self) -> tuple[dict[tuple[str, str], bool], dict[str, bool]]:
+        """The entries and the defaults as dictionaries (built on first use)."""
         t = self.__dict__.get("_t")
         if t is None:
-            t = {(a, b): v for a, b, v in self.entries}
+            t = ({(a, b): v for a, b, v in self.entries}, dict(self.defaults))
             object.__setattr__(self, "_t", t)
         return t
 

@@ -65,3 +65,58 @@ def test_single_configurations_use_the_closed_forms(panda_scene):
         assert np.all(ev.lower[0] <= np.maximum(D[i], 0.0) + 1e-8)
         assert ev.collides[0] == (D[i].min() <= 0.0)
     assert src.exact_fallbacks == 0
+
+
+def test_a_motions_one_call_answer_is_the_sliced_filters(panda_scene):
+    """motion_collides (one compiled call that stops at the first COLLIDING state) answers as
+    the sliced filter on the same states for 200 random motions, colliding and free, of 1 to 60
+    states; with the exact fallback on a NaN state (UNKNOWN to the closed forms), which coal's
+    filter counts as a collision; and its states are the ones the filter would test."""
+    from cspace_ompl.ompl.motion import bisection_order
+
+    dist = panda_scene
+    f = collision_filter(dist)
+    rng = np.random.default_rng(62)
+    A, B = _configs(dist.robot, 200, 63), _configs(dist.robot, 200, 64)
+    seen = set()
+    for i in range(200):
+        qa = A[i]
+        qb = qa + (B[i] - qa) * rng.uniform(0.002, 0.3)
+        k = 1 + i % 60
+        t = np.array([k] + bisection_order(k), dtype=np.float64) / k
+        dq = qb - qa
+        Q = qa[None, :] + t[:, None] * dq[None, :]
+        Q[0] = qb
+        want = bool(f(Q, stop_at_first=True).any())
+        assert f.motion_collides(qa, dq, qb, t) == want
+        assert want == bool(dist.in_collision_batch(Q).any())
+        seen.add(want)
+        got = f.primitive.motion_verdicts(qa, dq, qb, t)
+        assert got is not None
+        Qk, verdict, c = got
+        assert np.allclose(Qk[:c], Q[:c], rtol=0, atol=1e-12) and np.array_equal(Qk[0], qb)
+        assert np.array_equal(verdict[:c], f.primitive.verdicts(Q[:c]))
+    assert seen == {True, False}
+    free = next(i for i in range(200) if not dist.in_collision_batch(A[i:i + 1])[0])
+    qa = A[free]
+    qb = qa.copy()
+    qb[2] = np.nan
+    t = np.array([1.0, 0.5])
+    before = f.fallbacks
+    assert f.motion_collides(qa, qb - qa, qb, t) and f.fallbacks == before + 2  # both NaN
+
+
+def test_one_state_answers_are_the_batch_filters(panda_scene):
+    """state_collides (kept buffers, one compiled call) answers as the batch filter on 300
+    random configurations, lists and arrays alike, and sends a NaN state to coal's filter."""
+    dist = panda_scene
+    f = collision_filter(dist)
+    Q = _configs(dist.robot, 300, 65)
+    want = f(Q)
+    assert [f.state_collides(q) for q in Q] == want.tolist()
+    assert [f.state_collides(q.tolist()) for q in Q[:20]] == want[:20].tolist()
+    assert [f.primitive.verdict_of(q) for q in Q] == f.primitive.verdicts(Q).tolist()
+    q = Q[0].copy()
+    q[1] = np.nan
+    before = f.fallbacks
+    assert f.state_collides(q) and f.fallbacks == before + 1

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..robot import Robot
+from ..robot import Robot, per_robot
 from ..scene import Scene
 
 
@@ -73,18 +73,30 @@ def geometry_is_convex(shape) -> bool:
 
 def build_pairs(robot: Robot, scene: Scene) -> tuple[Pair, ...]:
     """Robot-obstacle pairs (geometry-major), then the robot's self-collision pairs."""
-    geoms = robot.geom_model.geometryObjects
-    convex = [geometry_is_convex(g.geometry) for g in geoms]
-    mesh = [geometry_is_mesh(g.geometry) for g in geoms]
+    names, convex, mesh, own = per_robot(_GEOMETRY_CACHE, robot, _robot_pairs)
     out = []
-    for a, g in enumerate(geoms):
+    for a, name in enumerate(names):
         for b, o in enumerate(scene.obstacles):
-            out.append(Pair(a, b, False, convex[a] and o.convex, f"{g.name} / {o.name}",
+            out.append(Pair(a, b, False, convex[a] and o.convex, f"{name} / {o.name}",
                             not mesh[a]))
-    for a, b in robot.self_pairs:
-        out.append(Pair(a, b, True, convex[a] and convex[b], f"{geoms[a].name} / {geoms[b].name}",
-                        not (mesh[a] or mesh[b])))
-    return tuple(out)
+    return (*out, *own)
+
+
+#: :func:`_robot_pairs` of recently used robots.
+_GEOMETRY_CACHE: dict[str, tuple] = {}
+
+
+def _robot_pairs(robot: Robot) -> tuple[tuple[str, ...], tuple[bool, ...], tuple[bool, ...],
+                                        tuple[Pair, ...]]:
+    """Per robot geometry its name, whether it is convex and whether it is a mesh; and the
+    robot's self pairs (what :func:`build_pairs` reads of the robot, read once per robot)."""
+    geoms = robot.geom_model.geometryObjects
+    names = tuple(g.name for g in geoms)
+    convex = tuple(geometry_is_convex(g.geometry) for g in geoms)
+    mesh = tuple(geometry_is_mesh(g.geometry) for g in geoms)
+    own = tuple(Pair(a, b, True, convex[a] and convex[b], f"{names[a]} / {names[b]}",
+                     not (mesh[a] or mesh[b])) for a, b in robot.self_pairs)
+    return names, convex, mesh, own
 
 
 class DistanceBackend(ABC):

@@ -101,7 +101,7 @@ class CoalBackend(DistanceBackend):
             pairs.append(dataclasses.replace(p, depth_exact=False) if bad and p.depth_exact else p)
         self.pairs = tuple(pairs)
         self.set_tolerances(pair_tolerances(
-            pair_bounds(robot, scene, self.pairs, solids, obstacle_shapes),
+            pair_bounds(robot, scene, self.pairs, None, obstacle_shapes, solid=True),
             self.base_tolerance, GJK_RELATIVE))
         self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
         self._pool = None  # the broad phase of collision_batch, built on first use

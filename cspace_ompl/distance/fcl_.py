@@ -338,7 +338,7 @@ class FclBackend(DistanceBackend):
                 shapes[b].primitive or shapes[b].halfspace is not None)
             pairs.append(dataclasses.replace(p, depth_exact=exact) if exact != p.depth_exact else p)
         self.pairs = tuple(pairs)
-        self.set_tolerances(pair_tolerances(pair_bounds(robot, scene, self.pairs, solids),
+        self.set_tolerances(pair_tolerances(pair_bounds(robot, scene, self.pairs, solid=True),
                                             self.base_tolerance, 0.0))
         self.closed = ClosedMeshes(robot, scene, self.pairs, solids)
         self._body_a = np.array(body_a, dtype=np.int64)

@@ -17,7 +17,7 @@ filter for a distance object:
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -68,6 +68,40 @@ class VerdictFilter:
                 break
             lo, size = lo + size, 2 * size
         return hit
+
+    def state_collides(self, q: Sequence[float] | np.ndarray) -> bool:
+        """``self([q])[0]`` for one configuration (n,), without the batch's array work: the
+        verdict of :meth:`.PrimitiveBounds.verdict_of`, the exact filter where it is UNKNOWN."""
+        v = self.primitive.verdict_of(q)
+        if v == _COLLIDING:
+            return True
+        if v != _UNKNOWN:
+            return False
+        self.fallbacks += 1
+        Q = np.asarray(q, dtype=np.float64).reshape(1, self.distance.robot.n)
+        return bool(self.distance.collision_filter_batch(Q)[0])
+
+    def motion_collides(self, qa: np.ndarray, dq: np.ndarray, qb: np.ndarray,
+                        t: np.ndarray) -> bool:
+        """Whether a collision is seen at some state ``qa + t_j dq`` of a motion (the first,
+        t = 1, is ``qb`` as given): the same answer as ``self(Q, stop_at_first=True).any()`` on
+        those states (which is the OR over every state: the slices stop only at a collision),
+        from one compiled call (:meth:`.PrimitiveBounds.motion_verdicts`) that stops at the
+        first COLLIDING verdict; the exact filter then looks at the UNKNOWN states, if no
+        verdict proved a collision. Arrays float64, (n,), (n,), (n,), (k,)."""
+        got = self.primitive.motion_verdicts(qa, dq, qb, t)
+        if got is None:
+            Q = qa[None, :] + t[:, None] * dq[None, :]
+            Q[0] = qb
+            return bool(self(Q, stop_at_first=True).any())
+        Q, verdict, c = got
+        if verdict[c - 1] == _COLLIDING:
+            return True
+        open_ = np.flatnonzero(verdict[:c] == _UNKNOWN)
+        if open_.size == 0:
+            return False
+        self.fallbacks += open_.size
+        return bool(self.distance.collision_filter_batch(Q[open_]).any())
 
     def _rows(self, Q: np.ndarray) -> np.ndarray:
         """Every row's answer: the verdicts, the exact filter on the UNKNOWN rows."""

@@ -56,6 +56,8 @@ from __future__ import annotations
 
 import functools
 import logging
+import types
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -162,6 +164,49 @@ class PairBounds:
     upper: np.ndarray
 
 
+#: :func:`_robot_cores` of recently used robots.
+_CORES_CACHE: dict[str, dict[str, Any]] = {}
+
+
+def _robot_cores(robot: Robot) -> dict[str, Any]:
+    """The attributes :meth:`PrimitiveBounds._robot_cores` sets: per robot sphere / capsule (in
+    geometry order) its frame slot, anchor-frame centre and half-axis, geometry index, radius and
+    half-length, and the kinematic operators that place them. Arrays are read-only (shared
+    between the evaluators of one robot)."""
+    fk = _kinematics(robot)
+    gs, slots, cen, hax, rad = [], [], [], [], []
+    for gi, g in enumerate(robot.geom_model.geometryObjects):
+        kind = type(g.geometry).__name__
+        if kind not in ("Sphere", "Capsule"):
+            continue
+        slot, A = fk.anchor_placement(g.parentJoint)
+        M = A @ np.asarray(g.placement.homogeneous)
+        h = float(g.geometry.halfLength) if kind == "Capsule" else 0.0
+        gs.append(gi)
+        slots.append(slot)
+        cen.append(M[:, 3])
+        hax.append(np.append(M[:3, 2] * h, 0.0))
+        rad.append(float(g.geometry.radius))
+    out: dict[str, Any] = {
+        "_slots": np.array(slots, dtype=np.int64),  # anchor frames and points: the kernels'
+        "_cen": np.array(cen, dtype=np.float64).reshape(-1, 4)[:, :3],
+        "_hax": np.array(hax, dtype=np.float64).reshape(-1, 4)[:, :3],
+        "_gs": np.array(gs, dtype=np.int64),
+        "_r": np.array(rad, dtype=np.float64),
+        "_h": np.array([np.linalg.norm(v[:3]) for v in hax], dtype=np.float64),
+    }
+    out["_long"] = out["_h"] > 0.0
+    slots_a = out["_slots"]
+    out["_Zc"], out["_Z0c"], norm_c = fk.operator(slots_a, np.array(cen).reshape(-1, 4))
+    out["_Za"], out["_Z0a"], _ = fk.operator(slots_a, np.array(hax).reshape(-1, 4))
+    out["_point_norm"] = norm_c + float(out["_h"].max(initial=0.0))
+    for v in out.values():
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    out["_local"] = types.MappingProxyType({g: k for k, g in enumerate(gs)})
+    return out
+
+
 # ============================================================================ the evaluator
 class PrimitiveBounds:
     """Certified bounds on every pair's signed distance from closed forms (module docstring).
@@ -207,35 +252,16 @@ class PrimitiveBounds:
         if kernels is not None:
             self._ftab, self._itab = self._pack(kernels)
             self._scalar_thresholds: dict[float, np.ndarray] = {}
+        self._motion_scratch: np.ndarray | None = None
+        self._one: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ---------------------------------------------------------------- set-up
     def _robot_cores(self) -> None:
-        """Centres and half-axes (anchor frames) of the robot's spheres and capsules."""
-        gs, slots, cen, hax, rad = [], [], [], [], []
-        for gi, g in enumerate(self.robot.geom_model.geometryObjects):
-            kind = type(g.geometry).__name__
-            if kind not in ("Sphere", "Capsule"):
-                continue
-            slot, A = self.fk.anchor_placement(g.parentJoint)
-            M = A @ np.asarray(g.placement.homogeneous)
-            h = float(g.geometry.halfLength) if kind == "Capsule" else 0.0
-            gs.append(gi)
-            slots.append(slot)
-            cen.append(M[:, 3])
-            hax.append(np.append(M[:3, 2] * h, 0.0))
-            rad.append(float(g.geometry.radius))
-        self._slots = np.array(slots, dtype=np.int64)  # anchor frames and points: the kernels'
-        self._cen = np.array(cen, dtype=np.float64).reshape(-1, 4)[:, :3]
-        self._hax = np.array(hax, dtype=np.float64).reshape(-1, 4)[:, :3]
-        self._gs = np.array(gs, dtype=np.int64)
-        self._local = {g: k for k, g in enumerate(gs)}
-        self._r = np.array(rad, dtype=np.float64)
-        self._h = np.array([np.linalg.norm(v[:3]) for v in hax], dtype=np.float64)
-        self._long = self._h > 0.0
-        slots_a = np.array(slots, dtype=np.int64)
-        self._Zc, self._Z0c, norm_c = self.fk.operator(slots_a, np.array(cen).reshape(-1, 4))
-        self._Za, self._Z0a, _ = self.fk.operator(slots_a, np.array(hax).reshape(-1, 4))
-        self._point_norm = norm_c + float(self._h.max(initial=0.0))
+        """Centres and half-axes (anchor frames) of the robot's spheres and capsules (they depend
+        on the robot only: :func:`_robot_cores`, computed once per robot)."""
+        cores = per_robot(_CORES_CACHE, self.robot, _robot_cores)
+        for name, value in cores.items():
+            setattr(self, name, value)
 
     def _usable_obstacles(self) -> list[bool]:
         """Primitive obstacles with an orthonormal rotation (item 4), and the magnitude term."""
@@ -365,6 +391,46 @@ class PrimitiveBounds:
         out[free] = Verdict.FREE
         out[hit & ~free] = Verdict.COLLIDING
         return out
+
+    def verdict_of(self, q: Sequence[float] | np.ndarray) -> int:
+        """:meth:`verdicts` of one configuration q (n,) as a plain int (a :class:`Verdict`
+        value), through buffers kept between calls: a planner's state test pays one compiled
+        call and no allocation."""
+        if not (self.compiled and self._any_supported):
+            return int(self.verdicts(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
+        one = self._one
+        if one is None:
+            one = self._one = (np.empty((1, self.robot.n)), np.empty(1, dtype=np.int8),
+                               np.empty((2, 1, len(self.pairs))))
+        one[0][0] = q
+        self._kernels.evaluate(one[0], _NO_THRESHOLDS, self._ftab, self._itab, one[2], one[1])
+        return int(one[1][0])
+
+    def motion_verdicts(self, qa: np.ndarray, dq: np.ndarray, qb: np.ndarray,
+                        t: np.ndarray) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """The :meth:`verdicts` of a motion's states ``qa + t_j dq`` (the first, t = 1, is ``qb``
+        as given) in the order of t, stopping at the first COLLIDING state: (Q, verdicts, c),
+        the k states (k, n) and their verdicts, of which the first c were evaluated (the last
+        of those is the first COLLIDING one, or c = k). Same verdicts as :meth:`verdicts` on
+        those states; one compiled call instead of one per slice. None when the kernels do not
+        evaluate (not compiled, no supported pair).
+
+        Args:
+            qa, qb: Start and end configurations (n,) float64 [rad or m].
+            dq: Their difference (n,) (the robot's ``difference`` where joints wrap).
+            t: (k,) float64 parameters in testing order.
+        """
+        if not (self.compiled and self._any_supported):
+            return None
+        k, P = t.shape[0], len(self.pairs)
+        Q = np.empty((k, self.robot.n))
+        verdict = np.empty(k, dtype=np.int8)
+        scratch = self._motion_scratch
+        if scratch is None or scratch.shape[2] != P:
+            scratch = self._motion_scratch = np.empty((2, 1, P))
+        c = self._kernels.motion_verdicts(qa, dq, qb, t, self._ftab, self._itab, Q, scratch,
+                                          verdict)
+        return Q, verdict, int(c)
 
     # ---------------------------------------------------------------- internals
     def _rows(self, Q: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ here                           numpy reference
 :func:`_worth`                 :func:`.primitive._worth_refining`
 :func:`pair_bounds`            :meth:`.PrimitiveBounds._evaluate`
 :func:`verdicts`               :meth:`.PrimitiveBounds.verdicts`
+:func:`motion_verdicts`        :meth:`.PrimitiveBounds.motion_verdicts` (the states of a motion)
 =============================  =================================================================
 
 Soundness. The proofs in :mod:`.primitive` (items 1-4) and :mod:`.segment_bounds` (items 1-5) are
@@ -61,7 +62,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["evaluate", "pack"]
+__all__ = ["evaluate", "motion_verdicts", "pack"]
 
 #: Stored :class:`~.primitive.Verdict` values (int8), fixed there.
 _UNKNOWN, _FREE, _COLLIDING = 0, 1, 2
@@ -458,3 +459,33 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
                 lo[col] = -np.inf
             if up[col] != up[col]:
                 up[col] = np.inf
+
+
+@_jit
+def motion_verdicts(qa, dq, qb, t, ftab, itab, Q, scratch, verdict):
+    """:meth:`.PrimitiveBounds.motion_verdicts`: the verdicts of the states ``qa + t_j dq`` (row 0
+    is ``qb`` as given) in the order of t, up to the first COLLIDING one.
+
+    Args:
+        qa, dq, qb: The motion's start, its difference and its end (n,).
+        t: (k,) parameters of the states, in the order they are tested.
+        ftab, itab: :func:`pack`'s tables.
+        Q: (k, n) filled with the states evaluated (the callers' exact filter reads them).
+        scratch: (2, 1, P) scratch of :func:`evaluate`.
+        verdict: (k,) int8, filled for the states evaluated.
+
+    Returns:
+        How many states were evaluated: the last one is the first COLLIDING state, or all k.
+    """
+    n = qa.size
+    for j in range(t.size):
+        if j == 0:
+            for c in range(n):
+                Q[0, c] = qb[c]
+        else:
+            for c in range(n):
+                Q[j, c] = qa[c] + t[j] * dq[c]
+        evaluate(Q[j:j + 1], scratch[0, :, :0], ftab, itab, scratch, verdict[j:j + 1])
+        if verdict[j] == _COLLIDING:
+            return j + 1
+    return t.size

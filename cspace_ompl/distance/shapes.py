@@ -106,5 +106,15 @@ def allowed_pairs(pairs: tuple[Pair, ...], robot: Robot, scene: Scene) -> tuple[
         return pairs
     names = robot.collision_names
     acm = scene.acm
-    return tuple(p for p in pairs
-                 if p.self_pair or not acm.allows(names[p.a], scene.obstacles[p.b].acm_name))
+    allows: dict[tuple[str, str], bool] = {}  # several geometries share a link's name
+
+    def kept(p: Pair) -> bool:
+        if p.self_pair:
+            return True
+        key = (names[p.a], scene.obstacles[p.b].acm_name)
+        hit = allows.get(key)
+        if hit is None:
+            hit = allows[key] = acm.allows(*key)
+        return not hit
+
+    return tuple(p for p in pairs if kept(p))

@@ -104,9 +104,10 @@ def _travel(robot: Robot) -> dict[int, float]:
     return out
 
 
-def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
-    """One :class:`BodyBall` per robot geometry (``shapes``: the geometries the backend uses,
-    default the robot's own).
+def robot_balls(robot: Robot, shapes=None, *, solid: bool = False) -> list[BodyBall]:
+    """One :class:`BodyBall` per robot geometry (``shapes``: the geometries the backend uses;
+    default the robot's own, or with ``solid`` those of :meth:`~cspace_ompl.robot.Robot.
+    solid_geometry`, the balls then remembered per robot: shared, not to be changed).
 
     Let q_mid be the middle of the joint box (continuous joints at 0). Along a geometry's chain,
     the frames before its first revolute planning joint j* only translate, along fixed directions,
@@ -119,14 +120,24 @@ def robot_balls(robot: Robot, shapes=None) -> list[BodyBall]:
     radius. The centre does not move with the limits, so a robot translated far away together
     with its scene keeps its balls' radii (and the pairs' spans).
     """
-    frames = _ball_frames(robot)
-    geoms = robot.geom_model.geometryObjects
-    shapes = [g.geometry for g in geoms] if shapes is None else shapes
+    if shapes is None:
+        return per_robot(_SOLID_BALLS if solid else _OWN_BALLS, robot,
+                         lambda r: _balls(r, [g.geometry for g in (
+                             r.solid_geometry() if solid else r.geom_model).geometryObjects]))
+    return _balls(robot, shapes)
+
+
+def _balls(robot: Robot, shapes) -> list[BodyBall]:
     out = []
-    for (centre, reach), shape in zip(frames, shapes):
+    for (centre, reach), shape in zip(_ball_frames(robot), shapes):
         size = shape_radius(shape)
         out.append(BodyBall(centre.copy(), reach + size, size))
     return out
+
+
+#: :func:`robot_balls` of recently used robots, of their own and of their solid geometry.
+_OWN_BALLS: dict[str, list[BodyBall]] = {}
+_SOLID_BALLS: dict[str, list[BodyBall]] = {}
 
 
 #: :func:`_ball_frames` of recently used robots.
@@ -206,15 +217,16 @@ class PairBounds:
 
 
 def pair_bounds(robot: Robot, scene: Scene, pairs: tuple[Pair, ...], shapes=None,
-                obstacle_shapes=None, meshes: bool = True) -> PairBounds:
+                obstacle_shapes=None, meshes: bool = True, *, solid: bool = False) -> PairBounds:
     """M_p and S_p of every pair (``meshes`` False: NaN for the pairs with a mesh obstacle given
-    by a file, which is then not read).
+    by a file, which is then not read; ``shapes``, ``solid``: the robot's geometries, as in
+    :func:`robot_balls`).
 
     M_p = (bound on |x| over body a) + (bound on |x| over body b). S_p bounds the distance of the
     bodies: two bodies in balls (c_a, r_a), (c_b, r_b) are at most |c_a - c_b| + r_a + r_b apart;
     a body and a half-space {n . x + d <= 0} at most |n . c_a + d| + r_a.
     """
-    balls = robot_balls(robot, shapes)
+    balls = robot_balls(robot, shapes, solid=solid)
     obs = [(np.asarray(o.position, dtype=np.float64), math.nan)
            if not meshes and o.mesh_file and o.vertices is None
            else obstacle_ball(o, None if obstacle_shapes is None else obstacle_shapes[k])

@@ -261,6 +261,8 @@ class LazyMotionValidator(_Validator):
         super().__init__(si, distance.robot, read)
         self.distance = distance
         self._collides = collision_filter(distance)
+        #: The filter's one-call motion test where it has one (VerdictFilter.motion_collides).
+        self._motion = getattr(self._collides, "motion_collides", None)
         self._extent = ompl_max_extent(self.robot)
         self.fraction = fraction
         self._wraps = bool(self.robot.wraps.any())
@@ -293,9 +295,11 @@ class LazyMotionValidator(_Validator):
         length = float(np.abs(dq).sum()) if self._wraps else math.sqrt(float(dq @ dq))
         k = max(1, math.ceil(length / self._step - 1e-12))  # ompl_metric / step
         t = self._order(k)
-        Q = qa_arr[None, :] + t[:, None] * dq[None, :]
-        Q[0] = qb  # the end state as given
         self.queries += k
+        if self._motion is not None:
+            return not self._motion(qa_arr, dq, qb_arr, t)
+        Q = qa_arr[None, :] + t[:, None] * dq[None, :]
+        Q[0] = qb_arr  # the end state as given
         return not bool(self._collides(Q, stop_at_first=True).any())
 
 

@@ -83,8 +83,12 @@ class ExactChecker(_Checker):
         super().__init__(si, distance.robot, read)
         self.distance = distance
         self._collides = collision_filter(distance) if fast else distance.in_collision_batch
+        #: The filter's one-state test where it has one (VerdictFilter.state_collides).
+        self._one = getattr(self._collides, "state_collides", None)
 
     def valid_q(self, q: Sequence[float]) -> bool:
+        if self._one is not None:
+            return not self._one(q)
         return not bool(self._collides(np.asarray(q, dtype=np.float64).reshape(1, -1))[0])
 
     def clearance_q(self, q: Sequence[float]) -> float:
