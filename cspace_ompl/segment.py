@@ -28,7 +28,7 @@ from .bounds import DisplacementBound, certify_segment_pairs, segment_ends_clear
 from .distance import ExactDistance
 from .distance.lower import Evaluation, ExactLowerBounds, PrimitiveLowerBounds
 from .errors import ConfigError
-from .robot import Robot
+from .robot import Robot, per_robot
 
 #: What :func:`certify_segments` reads lower bounds from (:mod:`cspace_ompl.distance.lower`).
 LowerBoundSource = ExactLowerBounds | PrimitiveLowerBounds
@@ -387,12 +387,25 @@ def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason
     """
     if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(q_end))):
         return SegmentReason.NONFINITE
-    bounded = ~robot.wraps
-    lo, hi = robot.lower - _LIMIT_SLACK, robot.upper + _LIMIT_SLACK
+    lo, hi = per_robot(_ADMITTED, robot, _admitted_box)
     for q in (qa, q_end):
-        if np.any(bounded & ((q < lo) | (q > hi))):
+        if np.any((q < lo) | (q > hi)):
             return SegmentReason.LIMITS
     return None
+
+
+#: :func:`_admitted_box` of recently used robots.
+_ADMITTED: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _admitted_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (n,) of :func:`check_ends`: the limits widened by 1e-12, -inf / +inf on
+    continuous joints (read-only, shared)."""
+    lo = np.where(robot.wraps, -np.inf, robot.lower - _LIMIT_SLACK)
+    hi = np.where(robot.wraps, np.inf, robot.upper + _LIMIT_SLACK)
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi
 
 
 def rounding_slack(qa: np.ndarray, q_end: np.ndarray, dq: np.ndarray) -> np.ndarray:

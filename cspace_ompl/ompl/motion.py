@@ -266,7 +266,6 @@ class LazyMotionValidator(_Validator):
         self._extent = ompl_max_extent(self.robot)
         self.fraction = fraction
         self._wraps = bool(self.robot.wraps.any())
-        self._orders: dict[int, np.ndarray] = {}
 
     @property
     def fraction(self) -> float:
@@ -283,9 +282,11 @@ class LazyMotionValidator(_Validator):
     def _order(self, k: int) -> np.ndarray:
         """Parameters of the k states tested on a motion cut into k intervals: 1, then j / k in
         bisection order."""
-        t = self._orders.get(k)
+        t = _ORDERS.get(k)
         if t is None:
-            t = self._orders[k] = np.array([k] + bisection_order(k), dtype=np.float64) / k
+            if len(_ORDERS) >= 4096:
+                _ORDERS.clear()
+            t = _ORDERS[k] = np.array([k] + bisection_order(k), dtype=np.float64) / k
         return t
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
@@ -301,6 +302,11 @@ class LazyMotionValidator(_Validator):
         Q = qa_arr[None, :] + t[:, None] * dq[None, :]
         Q[0] = qb_arr  # the end state as given
         return not bool(self._collides(Q, stop_at_first=True).any())
+
+
+#: The tested parameters of a motion cut into k intervals (:meth:`LazyMotionValidator._order`),
+#: shared by every validator (never written: the compiled filter reads them).
+_ORDERS: dict[int, np.ndarray] = {}
 
 
 def make_validator(si: ob.SpaceInformation, approx: str, motion: str | float,
