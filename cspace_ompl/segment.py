@@ -327,19 +327,20 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
     while pieces.t0.size:
         ok = _certify_level(pieces, abs_dq[pieces.seg] * pieces.width + slack[pieces.seg], bound,
                             0.0, retry)
-        done = np.setdiff1d(pieces.seg, pieces.seg[~ok])
-        for k in done.tolist():
+        certified = _segments_mask(pieces.seg, len(live)) & ~_segments_mask(pieces.seg[~ok], len(live))
+        for k in np.flatnonzero(certified).tolist():
             results[live[k]] = SegmentResult(True, None, 0, SegmentReason.CERTIFIED, None)
         pieces = pieces.keep(~ok)
         short = pieces.too_short(span, min_length)
         stop = short | (deadline is not None and time.monotonic() >= deadline)
-        for k in np.unique(pieces.seg[stop]).tolist():
+        stopped = _segments_mask(pieces.seg[stop], len(live))
+        for k in np.flatnonzero(stopped).tolist():
             first = int(np.flatnonzero(pieces.seg == k)[0])
             t_bad = float(pieces.t0[first] + pieces.width / 2)
             reason = SegmentReason.MIN_LENGTH if short[first] else SegmentReason.DEADLINE
             log.debug("segment %d not certified (%s) near t=%.6g", live[k], reason, t_bad)
             results[live[k]] = SegmentResult(False, None, 0, reason, t_bad)
-        pieces = pieces.keep(~np.isin(pieces.seg, pieces.seg[stop]))
+        pieces = pieces.keep(~stopped[pieces.seg])
         if not pieces.t0.size:
             break
         levels = _lookahead(source, pieces, bound, abs_dq, slack)
@@ -350,7 +351,8 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
         sub = abs_dq[seg_of] * (pieces.width / 2 ** levels) + slack[seg_of]
         ev = source.evaluate(Qm, need=bound.pair_bounds(sub) / 2)
         np.add.at(queries, live_arr[seg_of], 1)
-        hit_segs = np.unique(seg_of[ev.collides])
+        hit = _segments_mask(seg_of[ev.collides], len(live))
+        hit_segs = np.flatnonzero(hit)
         for k in hit_segs.tolist():
             j = int(np.flatnonzero(ev.collides & (seg_of == k))[0])  # the earliest
             results[live[k]] = SegmentResult(False, Qm[j].copy(), 0, SegmentReason.MIDPOINT,
@@ -359,11 +361,18 @@ def certify_segments(source: LowerBoundSource, bound: DisplacementBound, starts:
             retry.add(Qm)
         pieces = pieces.split(levels, ev.lower)
         if hit_segs.size:
-            pieces = pieces.keep(~np.isin(pieces.seg, hit_segs))
+            pieces = pieces.keep(~hit[pieces.seg])
     decided = cast("list[SegmentResult]", results)  # every segment is decided by now
     return [r if r.queries == queries[i] else
             SegmentResult(r.certified, r.collision_at, int(queries[i]), r.reason, r.t)
             for i, r in enumerate(decided)]
+
+
+def _segments_mask(seg: np.ndarray, s: int) -> np.ndarray:
+    """(s,) bool: True for the segments that occur in ``seg``."""
+    mask = np.zeros(s, dtype=bool)
+    mask[seg] = True
+    return mask
 
 
 def check_ends(robot: Robot, qa: np.ndarray, q_end: np.ndarray) -> SegmentReason | None:

@@ -78,7 +78,7 @@ from .segment_bounds import (
     dot3,
     segment_pair,
 )
-from .shapes import obstacle_placement
+from .shapes import quat_to_matrix
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +96,7 @@ _CHUNK = 64
 
 #: Largest |R^T R - I| entry accepted for an obstacle rotation (R^T serves as its inverse).
 _ORTHONORMAL_TOL = 1e-12
+_EYE3 = np.eye(3)
 
 #: Cutting-plane steps of :func:`~.segment_bounds.tangent_search` (capsules against cylinders)
 #: after the centre and end tangents: exact - lower <= |a|^2 / (8 4^steps d) at distance d
@@ -235,6 +236,8 @@ class PrimitiveBounds:
         self.fk = _kinematics(robot)
         self._robot_cores()
         col = {(p.a, p.b, p.self_pair): k for k, p in enumerate(self.pairs)}
+        # Each obstacle's rotation, as obstacle_placement gives it (read by the three set-ups).
+        self._rot = [quat_to_matrix(o.quat) for o in scene.obstacles]
         usable = self._usable_obstacles()
         self._flat_obstacles(usable, col)
         self._segment_entries(usable, col)
@@ -266,9 +269,8 @@ class PrimitiveBounds:
     def _usable_obstacles(self) -> list[bool]:
         """Primitive obstacles with an orthonormal rotation (item 4), and the magnitude term."""
         usable, mags = [], [0.0]
-        for o in self.scene.obstacles:
-            R = np.asarray(obstacle_placement(o).rotation)
-            omega = float(np.max(np.abs(R.T @ R - np.eye(3))))
+        for o, R in zip(self.scene.obstacles, self._rot):
+            omega = float(np.abs(R.T @ R - _EYE3).max())
             primitive = o.kind in (BOX, CYLINDER, SPHERE, CAPSULE)
             ok = primitive and omega <= _ORTHONORMAL_TOL
             if primitive and not ok:
@@ -293,8 +295,7 @@ class PrimitiveBounds:
         # Row (k Of + o) maps a homogeneous world point to coordinate k in obstacle o's frame.
         W = np.zeros((3, len(idx), 4))
         for j, i in enumerate(idx):
-            pl = obstacle_placement(obs[i])
-            R, t = np.asarray(pl.rotation), np.asarray(pl.translation)
+            R, t = self._rot[i], np.asarray(obs[i].position, dtype=np.float64)
             W[:, j, :3] = R.T
             W[:, j, 3] = -(R.T @ t)
         self._W = W.reshape(-1, 4)
@@ -319,7 +320,7 @@ class PrimitiveBounds:
                                   + [col.get((int(self._gs[g]), i, False), -1)
                                      for g in range(G) for i in rnd], dtype=np.int64)
         oc = np.array([obs[i].position for i in rnd], dtype=np.float64).reshape(-1, 3)
-        oa = np.array([np.asarray(obstacle_placement(obs[i]).rotation)[:, 2]
+        oa = np.array([self._rot[i][:, 2]
                        * (obs[i].size[1] / 2.0 if obs[i].kind == CAPSULE else 0.0) for i in rnd],
                       dtype=np.float64).reshape(-1, 3)
         self._obs_c = np.tile(oc, (G, 1)).T  # (3, G * Or), geometry-major like the columns
