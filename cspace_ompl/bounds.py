@@ -615,9 +615,10 @@ def _fp_allowance(robot: Robot, pts: np.ndarray, e: np.ndarray) -> float:
     return _LOCAL_FP_SLACK * (1.0 + reach)
 
 
-def _exclusive_joints(moves: np.ndarray, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+def _exclusive_joints(moves: np.ndarray, a, b) -> tuple[np.ndarray, np.ndarray]:
     """Item 2's self-pair masks (n,) bool: the joints moving geometry a but not b, and b but not a
-    (``moves[g, j]``: joint j moves geometry g, i.e. R[g, j] > 0)."""
+    (``moves[g, j]``: joint j moves geometry g, i.e. R[g, j] > 0); for index arrays a, b (k,)
+    the masks (k, n) of every pair."""
     return moves[a] & ~moves[b], moves[b] & ~moves[a]
 
 
@@ -699,16 +700,21 @@ def _pair_coefficients(R: np.ndarray, Rj: np.ndarray, pairs: tuple[Pair, ...],
     bound is L |dq|_2 (:meth:`DisplacementBound.pair_bounds`).
     """
     coeff = np.zeros((len(pairs), R.shape[1]))
+    if kind != "link":
+        coeff[:] = Rj
+        return coeff
+    if not pairs:
+        return coeff
     moves = R > 0  # moves[g, j]: joint j moves geometry g
-    for k, p in enumerate(pairs):
-        if kind == "link":
-            if p.self_pair:
-                only_a, only_b = _exclusive_joints(moves, p.a, p.b)
-                coeff[k] = np.where(only_a, R[p.a], 0.0) + np.where(only_b, R[p.b], 0.0)
-            else:
-                coeff[k] = R[p.a]
-        else:
-            coeff[k] = Rj
+    a = np.fromiter((p.a for p in pairs), dtype=np.int64, count=len(pairs))
+    b = np.fromiter((p.b for p in pairs), dtype=np.int64, count=len(pairs))
+    own = np.fromiter((p.self_pair for p in pairs), dtype=bool, count=len(pairs))
+    world = ~own
+    coeff[world] = R[a[world]]
+    if own.any():  # the rows of _exclusive_joints, all self pairs at once
+        sa, sb = a[own], b[own]
+        only_a, only_b = _exclusive_joints(moves, sa, sb)
+        coeff[own] = np.where(only_a, R[sa], 0.0) + np.where(only_b, R[sb], 0.0)
     return coeff
 
 
