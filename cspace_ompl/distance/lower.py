@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import ExactDistance
-from .primitive import PrimitiveBounds
+from .primitive import PrimitiveBounds, robot_bodies_bounded
 
 #: Batches smaller than this go to the exact backend when the closed forms evaluate in numpy:
 #: numpy's fixed cost per call (about a hundred small operations) exceeds coal's cost for a few
@@ -162,6 +162,9 @@ def closed_forms(distance: ExactDistance) -> PrimitiveBounds | None:
     if not USE_CLOSED_FORMS:
         return None
     if distance not in _CLOSED_FORMS:
+        if not (distance.pairs and robot_bodies_bounded(distance.robot, distance.pairs)):
+            _CLOSED_FORMS[distance] = None  # a robot body no closed form bounds: none is built
+            return None
         primitive = PrimitiveBounds(distance.robot, distance.scene, distance.pairs)
         ok = len(distance.pairs) and primitive.supported.all()
         _CLOSED_FORMS[distance] = primitive if ok else None

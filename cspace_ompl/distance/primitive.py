@@ -82,7 +82,8 @@ from .shapes import quat_to_matrix
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict", "compiled_kernels"]
+__all__ = ["EVAL_ULPS", "PairBounds", "PrimitiveBounds", "Verdict", "compiled_kernels",
+           "robot_bodies_bounded"]
 
 _EPS = float(np.finfo(np.float64).eps)
 
@@ -163,6 +164,17 @@ class PairBounds:
 
     lower: np.ndarray
     upper: np.ndarray
+
+
+def robot_bodies_bounded(robot: Robot, pairs: tuple[Pair, ...]) -> bool:
+    """False when some pair involves a robot geometry other than a sphere or a capsule, the
+    bodies the closed forms bound (then :class:`PrimitiveBounds` cannot support every pair);
+    a cheap test before building one."""
+    cores = per_robot(_CORES_CACHE, robot, _robot_cores)
+    if int(cores["_gs"].size) == len(robot.geom_model.geometryObjects):
+        return True
+    bounded = cores["_local"]
+    return all(p.a in bounded and (not p.self_pair or p.b in bounded) for p in pairs)
 
 
 #: :func:`_robot_cores` of recently used robots.
