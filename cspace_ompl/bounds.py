@@ -58,6 +58,7 @@ import numpy as np
 import pinocchio as pin
 
 from .distance.base import Pair
+from .distance.batch_fk import batch_kinematics
 from .errors import ConfigError
 from .robot import PRISMATIC, Robot, per_robot
 
@@ -343,9 +344,7 @@ class LocalRadii:
         self.passes = int(passes)
         if self.passes < 1:
             raise ValueError(f"passes must be at least 1, got {passes}")
-        model = robot.model
-        self._model = model
-        self._data = model.createData()  # private: robot.data is shared with other callers
+        self._fk = batch_kinematics(robot)
         G, n = self.R.shape
         self._G, self._n = G, n
         pjs = robot.planning_joints
@@ -384,14 +383,13 @@ class LocalRadii:
         """
         C = np.asarray(C, dtype=np.float64).reshape(-1, self._n)
         m, G, n, K = C.shape[0], self._G, self._n, self._K
-        frames = self._frames
-        H = np.empty((m, len(frames) + 1, 4, 4))
+        H = np.empty((m, len(self._frames) + 1, 4, 4))
         H[:, 0] = self._eye
-        model, data, fk = self._model, self._data, pin.forwardKinematics
-        for i, qp in enumerate(self.robot.to_pin_batch(C)):
-            fk(model, data, qp)
-            oMi = data.oMi.tolist()
-            H[i, 1:] = [oMi[j].homogeneous for j in frames]
+        # The planning joints' world frames in increasing joint id (the slots of
+        # _anchor_frames), all configurations at once (:mod:`.distance.batch_fk`: within
+        # 96 (depth + 1) eps (1 + reach) of the exact frames, far inside _fp_allowance; the
+        # last row is exactly (0, 0, 0, 1)).
+        H[:, 1:] = self._fk.frames(C).transpose(1, 0, 2, 3)
         # Every world hull point, homogeneous: (m, 4, G K) (the last row is exactly 1).
         Ph = (H.transpose(0, 2, 1, 3).reshape(4 * m, -1) @ self._Zbd).reshape(m, 4, G * K)
         # Coordinates in the plane orthogonal to each axis: (R_j B_j)^T (p - o_j), as one

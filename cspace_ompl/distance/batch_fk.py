@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..robot import PRISMATIC, Robot
+from ..robot import PRISMATIC, Robot, per_robot
 
 #: Error constant of :meth:`BatchKinematics.error_bound` [ulps per level of the chain, per metre]
 #: (module docstring: 48 per level derived, doubled).
@@ -211,3 +211,13 @@ class BatchKinematics:
         """(m,) bound [m] on |computed - exact| of any world point of :meth:`apply` whose
         anchor-frame norm is at most ``point_norm`` (module docstring)."""
         return FK_ULPS * (self.depth + 1) * _EPS * (1.0 + self.reach_of(Q, point_norm))
+
+
+#: BatchKinematics of recently used robots (immutable once built).
+_KINEMATICS: dict[str, BatchKinematics] = {}
+
+
+def batch_kinematics(robot: Robot) -> BatchKinematics:
+    """:class:`BatchKinematics` for ``robot``, remembered per robot
+    (:func:`~cspace_ompl.robot.per_robot`)."""
+    return per_robot(_KINEMATICS, robot, BatchKinematics)

@@ -68,7 +68,7 @@ from ..errors import ConfigError
 from ..robot import Robot, per_robot
 from ..scene import BOX, CAPSULE, CYLINDER, SPHERE, Scene
 from .base import Pair, build_pairs
-from .batch_fk import FK_ULPS, BatchKinematics
+from .batch_fk import FK_ULPS, batch_kinematics
 from .segment_bounds import (
     SETTLE_GAP,
     box_bounds,
@@ -124,14 +124,7 @@ def compiled_kernels():
     return primitive_kernels
 
 
-#: BatchKinematics of recently used robots (immutable once built).
-_KINEMATICS: dict[str, BatchKinematics] = {}
-
-
-def _kinematics(robot: Robot) -> BatchKinematics:
-    """:class:`BatchKinematics` for ``robot``, remembered per robot
-    (:func:`~cspace_ompl.robot.per_robot`)."""
-    return per_robot(_KINEMATICS, robot, BatchKinematics)
+_kinematics = batch_kinematics
 
 
 def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:
