@@ -43,12 +43,28 @@ def test_the_filter_is_the_exact_collision_check_where_the_closed_forms_decide(p
     assert f(Q[:5])[3] and f.fallbacks == before + 1
 
 
-def test_mesh_robots_keep_the_backends_filter():
-    """A robot with mesh geometry (UR5) has no closed forms: the backend's own filter serves."""
+def test_mesh_robots_filter_through_their_enclosures():
+    """A robot with mesh geometry (UR5) gets the closed forms of its enclosures: they prove
+    configurations free, never in collision, so the compiled filter answers as coal's exact
+    check (free states decided by the closed forms, the rest by coal's filter), also for motions;
+    a robot body without a point set (an ellipsoid) leaves the backend's own filter."""
+    from cspace_ompl.ompl.motion import bisection_order
+
     scene = mbm_scene(MBM_SETS[0])
     dist = ExactDistance(fit_robot(shared_robot("ur5"), scene), scene, "coal")
-    assert closed_forms(dist) is None
-    assert collision_filter(dist) == dist.collision_filter_batch
+    f = collision_filter(dist)
+    assert isinstance(f, VerdictFilter)
+    Q = _configs(dist.robot, 600, 66)
+    want = dist.in_collision_batch(Q)
+    before = f.fallbacks
+    assert np.array_equal(f(Q), want) and 50 < want.sum() < 550
+    assert want.sum() <= f.fallbacks - before < 600  # every collision, and few free states
+    for i in range(0, 600, 2):
+        qa, qb = Q[i], Q[i] + 0.1 * (Q[i + 1] - Q[i])
+        t = np.array([8] + bisection_order(8), dtype=np.float64) / 8
+        states = qa[None, :] + t[:, None] * (qb - qa)[None, :]
+        states[0] = qb
+        assert f.motion_collides(qa, qb - qa, qb, t) == bool(dist.in_collision_batch(states).any())
 
 
 def test_single_configurations_use_the_closed_forms(panda_scene):

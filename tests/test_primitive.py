@@ -814,17 +814,21 @@ def test_parallel_self_capsules_and_zero_length_capsules():
 
 # ============================================================================ interface
 def test_unsupported_pairs_and_mask(tmp_path, panda):
-    """Meshes (UR5 links, a mesh obstacle) and robot boxes get -inf / +inf and are masked out;
-    their verdicts are UNKNOWN."""
+    """A mesh obstacle's pairs get -inf / +inf and are masked out; the UR5's link hulls and box
+    are enclosed (item 5): their pairs with a box are supported, with lower bounds only (upper
+    +inf, never a COLLIDING verdict)."""
     ur5 = shared_robot("ur5")
     scene = Scene((Obstacle("b", "box", (0.2, 0.2, 0.2), (0.5, 0.0, 0.3)),
                    Obstacle("m", "mesh", (1.0, 1.0, 1.0), (0.0, 0.5, 0.3),
                             mesh_file=str(tmp_path / "x.stl"))))
     pb = PrimitiveBounds(ur5, scene)
-    assert not pb.supported.any()
-    b = pb.bounds(_configs(ur5, 5, 1))
-    assert np.all(b.lower == -np.inf) and np.all(b.upper == np.inf)
-    assert np.all(pb.verdicts(_configs(ur5, 5, 1)) == Verdict.UNKNOWN)
+    mesh_cols = [k for k, p in enumerate(pb.pairs) if not p.self_pair and p.b == 1]
+    assert not pb.supported[mesh_cols].any() and pb.supported.sum() == len(pb.pairs) - len(mesh_cols)
+    Q = _configs(ur5, 200, 1)
+    b = pb.bounds(Q)
+    assert np.all(b.lower[:, mesh_cols] == -np.inf) and np.all(b.upper == np.inf)
+    assert np.isfinite(b.lower).any()
+    assert not np.any(pb.verdicts(Q) == Verdict.COLLIDING)
     pb = PrimitiveBounds(panda, scene)
     mesh_cols = [k for k, p in enumerate(pb.pairs) if not p.self_pair and p.b == 1]
     assert not pb.supported[mesh_cols].any() and pb.supported.sum() == len(pb.pairs) - len(mesh_cols)

@@ -101,7 +101,8 @@ class VerdictFilter:
         if open_.size == 0:
             return False
         self.fallbacks += open_.size
-        return bool(self.distance.collision_filter_batch(Q[open_]).any())
+        # In testing order, stopping at the first collision (enclosed bodies never prove one).
+        return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any())
 
     def _rows(self, Q: np.ndarray) -> np.ndarray:
         """Every row's answer: the verdicts, the exact filter on the UNKNOWN rows."""

@@ -8,10 +8,12 @@ after one batched forward kinematics (:mod:`.batch_fk`), with upper bounds that 
 collision, so that a caller can decide many configurations without asking coal.
 
 Bodies. A robot sphere or capsule is a core segment S = {c + t a : t in [-1, 1]} (a = 0 for a
-sphere) inflated by its radius r: A = S + B(r). Obstacles: boxes and solid cylinders (convex
-solids K), spheres and capsules (a core segment S' + B(r')). Anything else (meshes, robot boxes
-or cylinders) is not supported: its pairs get -inf (a valid lower bound that sends the caller to
-the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
+sphere) inflated by its radius r: A = S + B(r). Other robot bodies with a finite point set
+(convex hulls of link meshes, boxes, cylinders, cones) get an *enclosing* capsule instead
+(item 5): lower bounds only. Obstacles: boxes and solid cylinders (convex solids K), spheres and
+capsules (a core segment S' + B(r')). Anything else (mesh or octree obstacles, robot bodies
+without a point set) is not supported: its pairs get -inf (a valid lower bound that sends the
+caller to the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
 
 1. Cores. For x in A, y in K + B(r') with core points z, z' within r and r' of them,
    |x - y| >= |z - z'| - r - r', so d(A, K + B(r')) >= dist(S, K) - r - r', and a positive right
@@ -50,6 +52,19 @@ the exact backend) and +inf as upper bound (:attr:`PrimitiveBounds.supported`).
    A lower bound that is not > 0 afterwards becomes -inf (item 1 needs a positive right side: no
    closed form here is a penetration depth); configurations with a non-finite coordinate get
    -inf / +inf everywhere.
+
+5. Enclosures. A robot body B that is not a sphere or capsule lies in conv(P) + B(e) for its
+   point set P (the vertices of a convex hull, a box's corners, a cylinder's or cone's axis ends
+   with e its radius) and its swept-sphere radius (:func:`_body_points`). :func:`enclosing_core`
+   picks a segment [c - a, c + a] in the anchor frame and measures r_E = max_{p in P}
+   dist(p, [c - a, c + a]) there, rounded up by far more than the few roundings of that
+   measurement; then B is inside the capsule C = [c - a, c + a] + B(r_E + e) (the distance to a
+   segment is convex, so its maximum over conv(P) is at a point of P). B inside C gives
+   d(B, X) >= d(C, X) for every body X: the lower bounds of items 1-2 for C are lower bounds
+   for B. Item 3 does not carry over (C meeting X says nothing about B), so every pair of an
+   enclosed body gets +inf as upper bound (``cap``, added to the upper bounds: 0 for exact
+   cores, +inf for enclosures) and is never proved in collision here: those configurations stay
+   UNKNOWN for the exact backend.
 """
 
 from __future__ import annotations
@@ -57,7 +72,7 @@ from __future__ import annotations
 import functools
 import logging
 import types
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -174,25 +189,104 @@ def robot_bodies_bounded(robot: Robot, pairs: tuple[Pair, ...]) -> bool:
 _CORES_CACHE: dict[str, dict[str, Any]] = {}
 
 
+def _body_points(shape) -> tuple[np.ndarray, float] | None:
+    """(P (k, 3), e) [m] with the body inside conv(P) + B(e) in its own frame (item 5), or None
+    for bodies without such a point set. e includes coal's swept-sphere radius."""
+    kind = type(shape).__name__
+    swept = float(shape.getSweptSphereRadius()) if hasattr(shape, "getSweptSphereRadius") else 0.0
+    if kind == "Box":
+        hs = np.asarray(shape.halfSide, dtype=np.float64)
+        signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+        return signs * hs, swept
+    if kind in ("Cylinder", "Cone"):
+        h = float(shape.halfLength)
+        return np.array([[0.0, 0.0, -h], [0.0, 0.0, h]]), float(shape.radius) + swept
+    if kind.startswith("Convex") or "BVH" in kind:
+        pts = np.asarray(shape.points() if callable(shape.points) else shape.points,
+                         dtype=np.float64).reshape(-1, 3) if kind.startswith("Convex") else \
+            np.asarray(shape.vertices(), dtype=np.float64).reshape(-1, 3)
+        if pts.shape[0] == 0 or not np.all(np.isfinite(pts)):
+            return None
+        return pts, swept
+    return None
+
+
+#: Relative and absolute round-up of a measured enclosure radius (item 5): the measurement is a
+#: handful of roundings of coordinates of size |p| (~1e-15 relative), far below these.
+ENCLOSURE_ROUND_UP = 1e-12
+
+
+def enclosing_core(points: np.ndarray, e: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Item 5: (c, a, r) with every point within r - e of the segment [c - a, c + a], so that
+    conv(points) + B(e) lies in the capsule [c - a, c + a] + B(r) (points (k, 3) in one frame).
+
+    The axis is the points' principal direction; the segment is the shortest along it that keeps
+    every point within the largest perpendicular distance rho_max (a point at offset t along the
+    axis and rho across it is within rho_max of [t0, t1] when t0 - s <= t <= t1 + s,
+    s = sqrt(rho_max^2 - rho^2)); degenerate to a point (a sphere) where those constraints
+    allow. Whatever the construction, r is the *measured* largest distance to the final
+    segment, rounded up (:data:`ENCLOSURE_ROUND_UP`), plus e: the containment does not depend
+    on the construction being optimal or exact.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    mid = 0.5 * (P.min(axis=0) + P.max(axis=0))
+    X = P - mid
+    if P.shape[0] > 1 and np.any(X):
+        _, _, vt = np.linalg.svd(X, full_matrices=False)
+        u = vt[0] / np.linalg.norm(vt[0])
+    else:
+        u = np.array([0.0, 0.0, 1.0])
+    t = X @ u
+    rho = np.linalg.norm(X - t[:, None] * u[None, :], axis=1)
+    slack = np.sqrt(np.maximum(rho.max() ** 2 - rho ** 2, 0.0))
+    hi, lo = float(np.max(t - slack)), float(np.min(t + slack))
+    t0, t1 = (lo, hi) if lo <= hi else (0.5 * (lo + hi),) * 2
+    c = mid + 0.5 * (t0 + t1) * u
+    a = 0.5 * (t1 - t0) * u
+    r = float(np.max(_segment_distances(P, c, a)))
+    size = float(np.max(np.linalg.norm(P, axis=1))) + float(np.linalg.norm(c)) + float(
+        np.linalg.norm(a))
+    return c, a, r * (1.0 + ENCLOSURE_ROUND_UP) + ENCLOSURE_ROUND_UP * (1.0 + size) + float(e)
+
+
+def _segment_distances(P: np.ndarray, c: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Distances (k,) of points P (k, 3) to the segment [c - a, c + a]."""
+    aa = float(a @ a)
+    d = P - c
+    s = np.clip((d @ a) / aa, -1.0, 1.0) if aa > 0.0 else np.zeros(P.shape[0])
+    return np.linalg.norm(d - s[:, None] * a[None, :], axis=1)
+
+
 def _robot_cores(robot: Robot) -> dict[str, Any]:
-    """The attributes :meth:`PrimitiveBounds._robot_cores` sets: per robot sphere / capsule (in
-    geometry order) its frame slot, anchor-frame centre and half-axis, geometry index, radius and
-    half-length, and the kinematic operators that place them. Arrays are read-only (shared
-    between the evaluators of one robot)."""
+    """The attributes :meth:`PrimitiveBounds._robot_cores` sets: per robot core (in geometry
+    order: spheres and capsules, and the enclosures of item 5 of other bodies of the robot's
+    solid geometry) its frame slot, anchor-frame centre and half-axis, geometry index, radius and
+    half-length, upper-bound cap (0, or +inf for an enclosure), and the kinematic operators that
+    place them. Arrays are read-only (shared between the evaluators of one robot)."""
     fk = _kinematics(robot)
-    gs, slots, cen, hax, rad = [], [], [], [], []
-    for gi, g in enumerate(robot.geom_model.geometryObjects):
-        kind = type(g.geometry).__name__
-        if kind not in ("Sphere", "Capsule"):
-            continue
+    gs, slots, cen, hax, rad, cap = [], [], [], [], [], []
+    solids = robot.solid_geometry().geometryObjects
+    for gi, (g, solid) in enumerate(zip(robot.geom_model.geometryObjects, solids)):
+        shape = solid.geometry
+        kind = type(shape).__name__
         slot, A = fk.anchor_placement(g.parentJoint)
         M = A @ np.asarray(g.placement.homogeneous)
-        h = float(g.geometry.halfLength) if kind == "Capsule" else 0.0
+        if kind in ("Sphere", "Capsule"):
+            h = float(shape.halfLength) if kind == "Capsule" else 0.0
+            c, a, r, k = M[:3, 3], M[:3, 2] * h, float(shape.radius), 0.0
+        else:
+            body = _body_points(shape)
+            if body is None:
+                continue
+            P = body[0] @ M[:3, :3].T + M[:3, 3]  # the points in the anchor frame
+            c, a, r = enclosing_core(P, body[1])
+            k = np.inf
         gs.append(gi)
         slots.append(slot)
-        cen.append(M[:, 3])
-        hax.append(np.append(M[:3, 2] * h, 0.0))
-        rad.append(float(g.geometry.radius))
+        cen.append(np.append(c, 1.0))
+        hax.append(np.append(a, 0.0))
+        rad.append(r)
+        cap.append(k)
     out: dict[str, Any] = {
         "_slots": np.array(slots, dtype=np.int64),  # anchor frames and points: the kernels'
         "_cen": np.array(cen, dtype=np.float64).reshape(-1, 4)[:, :3],
@@ -200,6 +294,7 @@ def _robot_cores(robot: Robot) -> dict[str, Any]:
         "_gs": np.array(gs, dtype=np.int64),
         "_r": np.array(rad, dtype=np.float64),
         "_h": np.array([np.linalg.norm(v[:3]) for v in hax], dtype=np.float64),
+        "_cap": np.array(cap, dtype=np.float64),
     }
     out["_long"] = out["_h"] > 0.0
     slots_a = out["_slots"]
@@ -267,9 +362,21 @@ class PrimitiveBounds:
     def _robot_cores(self) -> None:
         """Centres and half-axes (anchor frames) of the robot's spheres and capsules (they depend
         on the robot only: :func:`_robot_cores`, computed once per robot)."""
-        cores = per_robot(_CORES_CACHE, self.robot, _robot_cores)
-        for name, value in cores.items():
-            setattr(self, name, value)
+        c = per_robot(_CORES_CACHE, self.robot, _robot_cores)
+        self._slots: np.ndarray = c["_slots"]
+        self._cen: np.ndarray = c["_cen"]
+        self._hax: np.ndarray = c["_hax"]
+        self._gs: np.ndarray = c["_gs"]
+        self._r: np.ndarray = c["_r"]
+        self._h: np.ndarray = c["_h"]
+        self._cap: np.ndarray = c["_cap"]
+        self._long: np.ndarray = c["_long"]
+        self._Zc: np.ndarray = c["_Zc"]
+        self._Z0c: np.ndarray = c["_Z0c"]
+        self._Za: np.ndarray = c["_Za"]
+        self._Z0a: np.ndarray = c["_Z0a"]
+        self._point_norm: float = c["_point_norm"]
+        self._local: Mapping[int, int] = c["_local"]
 
     def _usable_obstacles(self) -> list[bool]:
         """Primitive obstacles with an orthonormal rotation (item 4), and the magnitude term."""
@@ -308,6 +415,7 @@ class PrimitiveBounds:
         self._par_b = self._par[:, :self._n_box, None, None]
         self._par_c = self._par[:, self._n_box:, None, None]
         self._n_flat = len(idx)
+        self._flat_cap = np.repeat(self._cap, len(idx))  # (G Of,) in flat_cols' (g, o) order
         self._flat_cols = np.array([col.get((int(g), i, False), -1) for g in self._gs for i in idx],
                                    dtype=np.int64)
 
@@ -337,6 +445,8 @@ class PrimitiveBounds:
         self._seg_rr = self._r[a] + np.concatenate([self._r[b], r_o])
         self._seg_hh = self._h[a] + np.concatenate([self._h[b], h_o])
         self._seg_long = self._seg_hh > 0.0
+        # Item 5: an entry with an enclosed robot body has no upper bound.
+        self._seg_cap = self._cap[a] + np.concatenate([self._cap[b], np.zeros(len(rnd) * G)])
         self._n_self = S
 
     def _pack(self, kernels) -> tuple[np.ndarray, np.ndarray]:
@@ -354,7 +464,8 @@ class PrimitiveBounds:
             seg_cols=self._seg_cols, fk_blocks=fk._blocks.reshape(fk.n, 4, 4, 4)[:, :, :3],
             g_cen=self._cen, g_hax=self._hax, g_r=self._r, g_h=self._h,
             W=self._W.reshape(3, Of, 4).transpose(1, 0, 2), par=self._par.T,
-            obs_c=self._obs_c.T, obs_a=self._obs_a.T, seg_rr=self._seg_rr, seg_hh=self._seg_hh)
+            obs_c=self._obs_c.T, obs_a=self._obs_a.T, seg_rr=self._seg_rr, seg_hh=self._seg_hh,
+            g_cap=self._cap, seg_cap=self._seg_cap)
 
     # ---------------------------------------------------------------- public
     def lower_bounds(self, Q: np.ndarray, refine_below: float | np.ndarray = np.inf) -> np.ndarray:
@@ -571,7 +682,8 @@ class PrimitiveBounds:
         def store() -> None:
             self._store(lower, self._flat_cols, lo.transpose(1, 2, 0).reshape(m, G * Of))
             if upper is not None and up is not None:  # up exists exactly when upper does
-                self._store(upper, self._flat_cols, up.transpose(1, 2, 0).reshape(m, G * Of))
+                self._store(upper, self._flat_cols,
+                            up.transpose(1, 2, 0).reshape(m, G * Of) + self._flat_cap)
 
         def refine(rb) -> None:
             if np.ndim(rb) == 0:
@@ -620,7 +732,7 @@ class PrimitiveBounds:
         def store() -> None:
             self._store(lower, self._seg_cols, lo)
             if upper is not None and up is not None:  # up exists exactly when upper does
-                self._store(upper, self._seg_cols, up)
+                self._store(upper, self._seg_cols, up + self._seg_cap)
 
         def refine(rb) -> None:
             thr = (np.where(self._seg_long, float(rb), -np.inf) if np.ndim(rb) == 0 else

@@ -81,13 +81,14 @@ _inline = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 #: world -> obstacle frame (rows of [R^T | -R^T t]) and par (Of, 3) of the boxes (the first
 #: n_box) and cylinders; flat_cols (G Of,) the pair column of (g, o) at g Of + o, -1 for none;
 #: seg_a (E,), seg_b (S,), seg_cols (E,), obs_c, obs_a (E - S, 3), seg_rr, seg_hh (E,): segment
-#: entries, the S self pairs first.
+#: entries, the S self pairs first; g_cap (G,), seg_cap (E,) added to every upper bound (0, or
+#: +inf for an enclosed robot body: item 5 of :mod:`.primitive`).
 INT_HEAD = ("n", "G", "Of", "n_box", "E", "S", "steps", "all_supported", "n_prism")
 FLOAT_HEAD = ("reach0", "k_fk", "k_eval", "mag", "settle_gap")
 INT_ARRAYS = ("fk_cols", "fk_anchor", "prism_cols", "g_slot", "flat_cols", "seg_a", "seg_b",
               "seg_cols")
 FLOAT_ARRAYS = ("fk_blocks", "g_cen", "g_hax", "g_r", "g_h", "W", "par", "obs_c", "obs_a",
-                "seg_rr", "seg_hh")
+                "seg_rr", "seg_hh", "g_cap", "seg_cap")
 _I0 = len(INT_HEAD)  # the offsets of the integer arrays follow the counts,
 _F0 = _I0 + len(INT_ARRAYS) + 1  # then those of the float arrays
 
@@ -382,6 +383,7 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
     g_r, g_h, W, par = ftab[fo[3]:fo[4]], ftab[fo[4]:fo[5]], ftab[fo[5]:fo[6]], ftab[fo[6]:fo[7]]
     obs_c, obs_a = ftab[fo[7]:fo[8]], ftab[fo[8]:fo[9]]
     seg_rr, seg_hh = ftab[fo[9]:fo[10]], ftab[fo[10]:fo[11]]
+    g_cap, seg_cap = ftab[fo[11]:fo[12]], ftab[fo[12]:fo[13]]
 
     decide = verdict.size > 0
     out[0].fill(-np.inf)  # unsupported pairs keep these
@@ -405,7 +407,7 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
                 col = flat_cols[g * Of + o]
                 if col >= 0:
                     f = _point_distance(o >= n_box, _in_frame(W, o, xc, True), _vec(par, o))
-                    lo[col], up[col] = f - (shift + g_h[g]), f - (shift - two)
+                    lo[col], up[col] = f - (shift + g_h[g]), f - (shift - two) + g_cap[g]
                     hit |= up[col] < 0.0
             if decide and hit:
                 break
@@ -415,7 +417,7 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
                 shift = seg_rr[e] + allow
                 cb = _vec(Xc, seg_b[e]) if e < S else _vec(obs_c, e - S)
                 d = _distance(_vec(Xc, seg_a[e]), cb)
-                lo[col], up[col] = d - (shift + seg_hh[e]), d - (shift - two)
+                lo[col], up[col] = d - (shift + seg_hh[e]), d - (shift - two) + seg_cap[e]
                 hit |= up[col] < 0.0
                 if decide and hit:
                     break
@@ -433,7 +435,8 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
                     lc, uc = _core_bounds(o >= n_box, _in_frame(W, o, _vec(Xc, g), True),
                                           _in_frame(W, o, _vec(Xa, g), False), _vec(par, o),
                                           steps, settle_gap)
-                    lo[col], up[col] = _max(lo[col], lc - shift), _min(up[col], uc - shift + two)
+                    lo[col] = _max(lo[col], lc - shift)
+                    up[col] = _min(up[col], uc - shift + two + g_cap[g])
                     hit |= up[col] < 0.0
             if decide and hit:
                 break
@@ -447,7 +450,8 @@ def evaluate(Q, rb, ftab, itab, out, verdict):
                 else:
                     cb, ab = _vec(obs_c, e - S), _vec(obs_a, e - S)
                 lc, uc = _segment_pair(_vec(Xc, seg_a[e]), _vec(Xa, seg_a[e]), cb, ab)
-                lo[col], up[col] = _max(lo[col], lc - shift), _min(up[col], uc - shift + two)
+                lo[col] = _max(lo[col], lc - shift)
+                up[col] = _min(up[col], uc - shift + two + seg_cap[e])
                 hit |= up[col] < 0.0
                 if decide and hit:
                     break
