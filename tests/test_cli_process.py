@@ -73,7 +73,7 @@ def test_sigterm_saves_the_checkpoint_and_says_resume(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     out = tmp_path / "m.npz"
     argv = [sys.executable, "-m", "cspace_ompl", "build", str(ROOT / "configs/problems/three_link.yaml"),
-            "--resolution", "110", "--out", str(out)]
+            "--resolution", "150", "--workers", "1", "--out", str(out)]  # ~8 s: a bar shows
     p = subprocess.Popen(argv, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     first = p.stderr.readline()  # the progress bar's first line: the build is under way
@@ -91,4 +91,4 @@ def test_sigterm_saves_the_checkpoint_and_says_resume(tmp_path):
     assert r.returncode == 0, r.stderr
     assert out.is_file() and not Path(f"{out}.partial").exists()
     with np.load(out, allow_pickle=False) as z:
-        assert int(z["next_cell"]) == 110 ** 3
+        assert int(z["next_cell"]) == 150 ** 3

@@ -156,7 +156,8 @@ _CLOSED_FORMS: weakref.WeakKeyDictionary[ExactDistance, PrimitiveBounds | None] 
 
 def closed_forms(distance: ExactDistance) -> PrimitiveBounds | None:
     """The closed forms of ``distance``'s robot, scene and pairs when they support every pair
-    (capsule and sphere robots among boxes, cylinders, spheres and capsules) and
+    (robots of spheres and capsules, or of bodies with a point set such as link hulls, which get
+    lower bounds only, among boxes, cylinders, spheres and capsules) and
     :data:`USE_CLOSED_FORMS`, else None; built once per distance object (the certificate's
     source and the planning filter share them)."""
     if not USE_CLOSED_FORMS:
