@@ -7,15 +7,17 @@ Dask at all):
 * Dask's per-task overhead: trivial tasks through ``client.submit`` + ``as_completed`` (what a
   block must outweigh), and the start of a local cluster (workers importing cspace_ompl);
 * a planar arm's grid (``configs/problems/three_link.yaml``, ``--resolution`` 48: 110,592 cells,
-  and a bigger one, ``--big`` 96) and the Panda's (``panda_table_shelf``, N = 4, and a covering of
-  1024 samples): serial, on a running cluster (``warm``) and, for the first, as the CLI does it
-  (``cold``: the cluster started for the build); every parallel map is checked bit-identical;
+  and a bigger one, ``--big`` 160: 4.1M cells) and the Panda's (``panda_table_shelf``, N = 4,
+  and a covering of 1024 samples): serial, on a running cluster (``warm``) and, for the first,
+  as the CLI does it (``cold``: the cluster started for the build); every parallel map is
+  checked bit-identical;
 * ``bench mbm`` on one MotionBenchMaker Panda set (``--mbm-set``, first ``--mbm-limit`` requests),
-  serially and on the running cluster (workers load the Panda once each);
+  serially and on the running cluster, both warmed by one request first (the Panda loaded, the
+  compiled kernels read from their cache, on every worker);
 * on paper, from the measured overhead and per-cell cost: the block size and the speedup of a
   64-worker cluster on a 16.7M-cell grid (``configs/problems/four_link.yaml`` at 64 per joint).
 
-    python scripts/bench_parallel.py [--workers 2] [--resolution 48] [--big 96] [--no-panda]
+    python scripts/bench_parallel.py [--workers 2] [--resolution 48] [--big 160] [--no-panda]
                                      [--mbm-set DIR] [--mbm-limit 12] [--json OUT]
 
 The machine is shared: other people's jobs change the absolute times from run to run; the ratios
@@ -129,6 +131,12 @@ def _mbm_rows(address: str, folder: Path, limit: int) -> list[dict]:
     from cspace_ompl.parallel import Parallel
 
     kw = dict(approxes=("inner", "exact"), limit=limit, time=2.0)
+    # Warm both sides first (one request): the robot loaded, the compiled kernels read from
+    # numba's cache, OMPL's first planner set up, here and on every worker.
+    warm = dict(kw, limit=1)
+    mbm_sweep(folder, stream=io.StringIO(), **warm)
+    for _ in range(2):  # the tasks of one request may all land on one worker: twice
+        mbm_sweep(folder, stream=io.StringIO(), parallel=Parallel(scheduler=address), **warm)
     t1, serial = _timed(lambda: mbm_sweep(folder, stream=io.StringIO(), **kw))
     tw, par = _timed(lambda: mbm_sweep(folder, stream=io.StringIO(),
                                        parallel=Parallel(scheduler=address), **kw))
@@ -188,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--resolution", type=int, default=48)
-    ap.add_argument("--big", type=int, default=96, help="a bigger grid (0: skip)")
+    ap.add_argument("--big", type=int, default=160, help="a bigger grid (0: skip)")
     ap.add_argument("--no-panda", dest="panda", action="store_false",
                     help="skip the Panda grid (N=4) and covering (1024 samples)")
     ap.add_argument("--mbm-set", type=Path, default=MBM)
