@@ -68,3 +68,32 @@ def test_mbm_scene_hashes_are_pinned(name):
     if not (MBM / name).is_file():
         pytest.skip("MotionBenchMaker data not found (/work/shared/mbm)")
     assert load_scene(MBM / name).content_hash() == MBM_SCENE_HASHES[name]
+
+
+def test_the_remembered_robot_hash_follows_its_inputs():
+    """Robot.content_hash remembers its last answer, compared against its inputs: a second call
+    gives the pinned hash, and a change of q_fixed (in place), of the self pairs, of the source
+    or of the geometry model (a replaced one) gives the hash a new robot with them gets."""
+    import dataclasses
+
+    import numpy as np
+    import pinocchio as pin
+
+    robot = load_robot(REPO / "configs/robots/planar_3r.yaml")
+    pinned = ROBOT_HASHES["configs/robots/planar_3r.yaml"]
+    assert robot.content_hash() == robot.content_hash() == pinned
+    fresh = dataclasses.replace(robot, q_fixed=robot.q_fixed.copy(), _hash=None)
+    robot.q_fixed[...] = robot.q_fixed + 0.25
+    fresh.q_fixed[...] = robot.q_fixed
+    assert robot.content_hash() == fresh.content_hash() != pinned
+    robot.q_fixed[...] = robot.q_fixed - 0.25
+    assert robot.content_hash() == pinned
+    robot.self_pairs = ((0, 2),)
+    assert robot.content_hash() not in (pinned, fresh.content_hash())
+    robot.self_pairs = fresh.self_pairs
+    robot.source_hash = "another"
+    other = robot.content_hash()
+    assert other != pinned
+    robot.source_hash = fresh.source_hash
+    robot.geom_model = pin.GeometryModel(robot.geom_model)
+    assert robot.content_hash() == pinned and np.isfinite(robot.q_fixed).all()
