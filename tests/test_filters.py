@@ -136,3 +136,52 @@ def test_one_state_answers_are_the_batch_filters(panda_scene):
     q[1] = np.nan
     before = f.fallbacks
     assert f.state_collides(q) and f.fallbacks == before + 1
+
+
+def test_the_kernels_motion_states_are_the_validators(panda_scene):
+    """linear_motion_collides generates the lazy validator's states in the kernel (count k,
+    bisection order, t = 1 first as given): on 300 random motions of 1 to ~80 states its answer
+    and k equal the validator's numpy path (motion_collides on the states check_q builds), and
+    the kernel's states and verdicts are those of motion_verdicts; the numpy fallback order
+    answers alike."""
+    import math
+
+    from cspace_ompl.ompl.motion import bisection_order
+
+    dist = panda_scene
+    f = collision_filter(dist)
+    rng = np.random.default_rng(67)
+    A, B = _configs(dist.robot, 300, 68), _configs(dist.robot, 300, 69)
+    step = 0.08
+    seen = set()
+    for i in range(300):
+        qa = A[i]
+        qb = qa + (B[i] - qa) * rng.uniform(0.0, 0.6)
+        dq = qb - qa
+        k = max(1, math.ceil(math.sqrt(float(dq @ dq)) / step - 1e-12))
+        t = np.array([k] + bisection_order(k), dtype=np.float64) / k
+        want = f.motion_collides(qa, dq, qb, t)
+        ends = np.array((qa, qb))
+        assert f.linear_motion_collides(ends, step) == (want, k)
+        Q, verdict, c, unknown = f.primitive.linear_motion_verdicts(ends, step)
+        Qr, vr, cr = f.primitive.motion_verdicts(qa, dq, qb, t)
+        assert c == cr and Q.shape == (k, dist.robot.n) and np.array_equal(Q[0], qb)
+        assert np.allclose(Q[:c], Qr[:c], rtol=0, atol=1e-12)
+        assert np.array_equal(verdict[:c], vr[:c]) and unknown == int((vr[:c] == 0).sum())
+        seen.add(want)
+    assert seen == {True, False}
+
+
+def test_without_the_kernels_the_motion_answer_is_the_same(panda_scene):
+    """A VerdictFilter over the numpy closed forms (no kernels) answers linear motions from the
+    same states in another order: the same answers and counts as the compiled one."""
+    from cspace_ompl.distance.primitive import PrimitiveBounds
+
+    dist = panda_scene
+    f = collision_filter(dist)
+    slow = VerdictFilter(dist, PrimitiveBounds(dist.robot, dist.scene, dist.pairs, compiled=False))
+    A, B = _configs(dist.robot, 60, 72), _configs(dist.robot, 60, 73)
+    answers = [f.linear_motion_collides(np.array((a, a + 0.2 * (b - a))), 0.1) for a, b in zip(A, B)]
+    assert answers == [slow.linear_motion_collides(np.array((a, a + 0.2 * (b - a))), 0.1)
+                       for a, b in zip(A, B)]
+    assert {c for c, _ in answers} == {True, False}

@@ -16,6 +16,7 @@ filter for a distance object:
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable, Sequence
 
@@ -97,12 +98,33 @@ class VerdictFilter:
         Q, verdict, c = got
         if verdict[c - 1] == _COLLIDING:
             return True
-        open_ = np.flatnonzero(verdict[:c] == _UNKNOWN)
+        open_ = (verdict[:c] == _UNKNOWN).nonzero()[0]
         if open_.size == 0:
             return False
         self.fallbacks += open_.size
         # In testing order, stopping at the first collision (enclosed bodies never prove one).
         return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any())
+
+    def linear_motion_collides(self, ends: np.ndarray, step: float) -> tuple[bool, int]:
+        """:meth:`motion_collides` for the lazy validator's states of the straight motion
+        ends[0] -> ends[1] (no continuous joints; :meth:`.PrimitiveBounds.linear_motion_verdicts`
+        generates them, k = max(1, ceil(|dq|_2 / step - 1e-12)) intervals, and tests them in one
+        compiled call): (the same answer as :meth:`motion_collides` on those states, k)."""
+        got = self.primitive.linear_motion_verdicts(ends, step)
+        if got is None:  # the same states in another order: the same answer (an OR)
+            qa, qb = ends[0], ends[1]
+            k = max(1, math.ceil(math.sqrt(float((qb - qa) @ (qb - qa))) / step - 1e-12))
+            t = np.arange(k, 0, -1, dtype=np.float64) / k
+            return self.motion_collides(qa, qb - qa, qb, t), k
+        Q, verdict, c, unknown = got
+        k = Q.shape[0]
+        if verdict[c - 1] == _COLLIDING:
+            return True, k
+        if not unknown:
+            return False, k
+        self.fallbacks += unknown
+        open_ = (verdict[:c] == _UNKNOWN).nonzero()[0]
+        return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any()), k
 
     def _rows(self, Q: np.ndarray) -> np.ndarray:
         """Every row's answer: the verdicts, the exact filter on the UNKNOWN rows."""

@@ -543,11 +543,34 @@ class PrimitiveBounds:
         Q = np.empty((k, self.robot.n))
         verdict = np.empty(k, dtype=np.int8)
         scratch = self._motion_scratch
-        if scratch is None or scratch.shape[2] != P:
+        if scratch is None:
             scratch = self._motion_scratch = np.empty((2, 1, P))
         c = self._kernels.motion_verdicts(qa, dq, qb, t, self._ftab, self._itab, Q, scratch,
                                           verdict)
         return Q, verdict, int(c)
+
+    def linear_motion_verdicts(self, ends: np.ndarray, step: float
+                               ) -> tuple[np.ndarray, np.ndarray, int, int] | None:
+        """The lazy filter's states of the straight motion ends[0] -> ends[1] (a robot without
+        continuous joints), generated and tested in one compiled call: k = max(1, ceil(|dq|_2 /
+        step - 1e-12)) intervals, tested at t = 1 (ends[1] as given) and then j / k in
+        ``bisection_order``, stopping at the first COLLIDING verdict. (Q, verdicts, c, unknown):
+        the k states, their verdicts, how many were evaluated and how many of those are
+        UNKNOWN. The states and verdicts are those of :meth:`motion_verdicts` with the same
+        parameters. None when the kernels do not evaluate.
+
+        Args:
+            ends: (2, n) float64 start and end [rad or m], C order.
+            step: Spacing of the states [rad or m, Euclidean].
+        """
+        if not (self.compiled and self._any_supported):
+            return None
+        scratch = self._motion_scratch
+        if scratch is None:
+            scratch = self._motion_scratch = np.empty((2, 1, len(self.pairs)))
+        Q, verdict, c, unknown = self._kernels.linear_motion_verdicts(
+            ends, step, self._ftab, self._itab, scratch)
+        return Q, verdict, int(c), int(unknown)
 
     # ---------------------------------------------------------------- internals
     def _rows(self, Q: np.ndarray) -> np.ndarray:

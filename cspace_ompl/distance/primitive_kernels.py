@@ -21,6 +21,8 @@ here                           numpy reference
 :func:`pair_bounds`            :meth:`.PrimitiveBounds._evaluate`
 :func:`verdicts`               :meth:`.PrimitiveBounds.verdicts`
 :func:`motion_verdicts`        :meth:`.PrimitiveBounds.motion_verdicts` (the states of a motion)
+:func:`linear_motion_verdicts` :meth:`.PrimitiveBounds.linear_motion_verdicts` (states and order
+                               generated here: ``LazyMotionValidator.check_q``, ``bisection_order``)
 =============================  =================================================================
 
 Soundness. The proofs in :mod:`.primitive` (items 1-4) and :mod:`.segment_bounds` (items 1-5) are
@@ -62,7 +64,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["evaluate", "motion_verdicts", "pack"]
+__all__ = ["evaluate", "linear_motion_verdicts", "motion_verdicts", "pack"]
 
 #: Stored :class:`~.primitive.Verdict` values (int8), fixed there.
 _UNKNOWN, _FREE, _COLLIDING = 0, 1, 2
@@ -493,3 +495,66 @@ def motion_verdicts(qa, dq, qb, t, ftab, itab, Q, scratch, verdict):
         if verdict[j] == _COLLIDING:
             return j + 1
     return t.size
+
+
+@_jit
+def _bisection_order(k, out):
+    """``cspace_ompl.ompl.motion.bisection_order(k)`` into out[1:k] (interior indices 1..k-1,
+    middle first, then the middles of both halves, breadth first); out[0] = k."""
+    out[0] = k
+    if k < 2:
+        return
+    lo_q, hi_q = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+    lo_q[0], hi_q[0] = 1, k - 1
+    head, tail, n = 0, 1, 1
+    while head < tail:
+        lo, hi = lo_q[head], hi_q[head]
+        head += 1
+        mid = (lo + hi) // 2
+        out[n] = mid
+        n += 1
+        if lo < mid:
+            lo_q[tail], hi_q[tail] = lo, mid - 1
+            tail += 1
+        if hi > mid:
+            lo_q[tail], hi_q[tail] = mid + 1, hi
+            tail += 1
+
+
+@_jit
+def linear_motion_verdicts(ends, step, ftab, itab, scratch):
+    """:meth:`.PrimitiveBounds.linear_motion_verdicts`: the lazy filter's states of the straight
+    motion ends[0] -> ends[1] (no wrapping joints: dq = ends[1] - ends[0]), k = max(1,
+    ceil(|dq|_2 / step - 1e-12)) intervals, tested in the order t = 1 (ends[1] as given), then
+    j / k in bisection order, up to the first COLLIDING verdict.
+
+    Returns:
+        (Q, verdict, c, unknown): the k states (k, n) and their int8 verdicts, of which the first
+        c were evaluated, ``unknown`` of them UNKNOWN.
+    """
+    n = ends.shape[1]
+    dq = np.empty(n)
+    length2 = 0.0
+    for i in range(n):
+        dq[i] = ends[1, i] - ends[0, i]
+        length2 += dq[i] * dq[i]
+    k = max(1, int(math.ceil(math.sqrt(length2) / step - 1e-12)))
+    order = np.empty(k, dtype=np.int64)
+    _bisection_order(k, order)
+    Q = np.empty((k, n))
+    verdict = np.empty(k, dtype=np.int8)
+    unknown = 0
+    for j in range(k):
+        if j == 0:
+            for i in range(n):
+                Q[0, i] = ends[1, i]
+        else:
+            t = order[j] / k
+            for i in range(n):
+                Q[j, i] = ends[0, i] + t * dq[i]
+        evaluate(Q[j:j + 1], scratch[0, :, :0], ftab, itab, scratch, verdict[j:j + 1])
+        if verdict[j] == _COLLIDING:
+            return Q, verdict, j + 1, unknown
+        if verdict[j] == _UNKNOWN:
+            unknown += 1
+    return Q, verdict, k, unknown

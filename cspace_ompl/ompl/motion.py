@@ -266,6 +266,9 @@ class LazyMotionValidator(_Validator):
         self._extent = ompl_max_extent(self.robot)
         self.fraction = fraction
         self._wraps = bool(self.robot.wraps.any())
+        #: ... and, without continuous joints, the one that also generates the states.
+        self._linear = None if self._wraps else getattr(self._collides, "linear_motion_collides",
+                                                        None)
 
     @property
     def fraction(self) -> float:
@@ -290,6 +293,10 @@ class LazyMotionValidator(_Validator):
         return t
 
     def check_q(self, qa: Sequence[float], qb: Sequence[float]) -> bool:
+        if self._linear is not None:  # no continuous joint: states generated in the kernel
+            collides, k = self._linear(np.array((qa, qb), dtype=np.float64), self._step)
+            self.queries += k
+            return not collides
         qa_arr = np.asarray(qa, dtype=np.float64)
         qb_arr = np.asarray(qb, dtype=np.float64)
         dq = self.robot.difference(qa_arr, qb_arr) if self._wraps else qb_arr - qa_arr
