@@ -185,6 +185,9 @@ def robot_bodies_bounded(robot: Robot, pairs: tuple[Pair, ...]) -> bool:
     return all(p.a in bounded and (not p.self_pair or p.b in bounded) for p in pairs)
 
 
+#: Whether this process has called every kernel once (:meth:`PrimitiveBounds._warm_kernels`).
+_WARM = False
+
 #: :func:`_robot_cores` of recently used robots.
 _CORES_CACHE: dict[str, dict[str, Any]] = {}
 
@@ -357,8 +360,24 @@ class PrimitiveBounds:
             self._scalar_thresholds: dict[float, np.ndarray] = {}
         self._motion_scratch: np.ndarray | None = None
         self._one: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if self.compiled and self._any_supported and not _WARM:
+            self._warm_kernels()
 
     # ---------------------------------------------------------------- set-up
+    def _warm_kernels(self) -> None:
+        """Call every kernel once, on this evaluator's tables, the first time in a process:
+        numba compiles (first use after install, ~20 s) or loads them from its cache here, at
+        set-up, rather than inside a planner's time limit (a motion check's first call)."""
+        global _WARM
+        q = np.where(self.robot.wraps, 0.0, 0.5 * (self.robot.lower + self.robot.upper))
+        Q = np.ascontiguousarray(q, dtype=np.float64).reshape(1, -1)
+        self.verdicts(Q)
+        self.bounds(Q)
+        self.bounds(Q, refine_below=0.0)
+        self.motion_verdicts(Q[0], np.zeros_like(Q[0]), Q[0].copy(), np.ones(1))
+        self.linear_motion_verdicts(np.vstack([Q, Q]), 1.0)
+        _WARM = True
+
     def _robot_cores(self) -> None:
         """Centres and half-axes (anchor frames) of the robot's spheres and capsules (they depend
         on the robot only: :func:`_robot_cores`, computed once per robot)."""
