@@ -15,11 +15,11 @@ def _blocks(lang: str) -> list[str]:
     return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
 
 
-def test_readme_names_the_three_commands_near_the_top():
+def test_readme_names_the_two_commands_near_the_top():
+    """Each of the two commands sets up and runs: the main job, and the tests."""
     head = README[: README.index("## What it does")]
-    assert 'pip install -e ".[dev]"' in head
-    assert "```bash\ncspace-ompl plan\n```" in head
-    assert "\npytest\n" in head
+    assert '```bash\npip install -e ".[dev]" && cspace-ompl plan\n```' in head
+    assert '```bash\npip install -e ".[dev]" && pytest\n```' in head
     assert "CSPACE_OMPL_CACHE" in head
 
 
