@@ -308,9 +308,15 @@ def test_step5_bisection_stops_within_the_midpoint_bound(min_length):
     bound = DisplacementBound.build(disk, dist.pairs, "link")
     qa, qb = np.array([2.0, 5.0]), np.array([3.0, 5.0])  # span 1 m
     res = certify_segment(dist, bound, qa, qb, min_length=min_length)
-    assert not res.certified and res.reason == SegmentReason.MIN_LENGTH
+    assert res.certified is False and res.reason == SegmentReason.MIN_LENGTH
     midpoints = res.queries - 2
     assert 1 / min_length - 1 <= midpoints <= 2 / min_length - 1
+    # The parameter reported is the midpoint of the first piece too short to bisect: no piece
+    # clears, so that is [0, w] for the first power of 1/2 below min_length (span 1 m).
+    w = 1.0
+    while w >= min_length:
+        w /= 2
+    assert res.t == w / 2
 
 
 # ====================================================================== many segments at once
@@ -334,6 +340,80 @@ def test_certify_segments_gives_each_segment_its_own_answer(arm, seed_scene):
         if r.collision_at is not None:
             np.testing.assert_array_equal(r.collision_at, s.collision_at)
     assert 10 < sum(r.certified for r in together) < 60
+
+
+def test_collisions_at_the_ends_are_reported_as_given(arm, seed_scene):
+    """A segment stopped at an end in collision reports that end (as a float64 configuration,
+    whatever the dtype of the input) at t = 0 or 1; a refused segment is certified False with no
+    configuration and no parameter."""
+    from cspace_ompl.distance.lower import ExactLowerBounds
+    from cspace_ompl.segment import certify_segments
+
+    dist = ExactDistance(arm, seed_scene, "planar")
+    bound = DisplacementBound.build(arm, dist.pairs, "link")
+    q_bad, q_free = [math.pi / 2, 0.0], [-math.pi / 2, 0.0]  # through the upper box; clear
+    for dtype in (np.float64, np.float32):
+        A, B = np.array([q_bad, q_free], dtype=dtype), np.array([q_free, q_bad], dtype=dtype)
+        start, end = certify_segments(ExactLowerBounds(dist), bound, A, B)
+        assert (start.certified, start.reason, start.t) == (False, SegmentReason.START, 0.0)
+        assert (end.certified, end.reason, end.t) == (False, SegmentReason.END, 1.0)
+        for r, q in ((start, A[0]), (end, B[1])):
+            assert r.collision_at is not None and r.collision_at.dtype == np.float64
+            np.testing.assert_array_equal(r.collision_at, q.astype(np.float64))
+            assert dist.in_collision(r.collision_at)
+    for bad in ([math.nan, 0.0], [0.0, math.inf]):
+        assert certify_segment(dist, bound, np.array(q_free), np.array(bad)) == SegmentResult(
+            False, None, 0, SegmentReason.NONFINITE, None)
+
+
+class _RecordingSource:
+    """The exact backend's lower bounds, from a source that says it batches well (so
+    certify_segments evaluates several bisection levels at once), recording every request."""
+
+    batches_well = True
+
+    def __init__(self, dist: ExactDistance) -> None:
+        from cspace_ompl.distance.lower import ExactLowerBounds
+
+        self.inner = ExactLowerBounds(dist)
+        self.robot, self.pairs = dist.robot, dist.pairs
+        self.calls: list[tuple[np.ndarray, object]] = []
+
+    def evaluate(self, Q, need=None):
+        self.calls.append((np.array(Q), need))
+        return self.inner.evaluate(Q, need)
+
+
+def test_lookahead_asks_each_midpoint_for_half_the_bound_of_its_sub_pieces():
+    """With a source that batches well, several levels are evaluated at once, and each midpoint
+    is asked for ``need`` = B_p(|dq| w + 2 e) / 2, w the width of the pieces it ends: above that,
+    a pair's bound at both ends of a piece already certifies it, so a source may stop refining."""
+    from cspace_ompl.segment import certify_segments
+
+    disk = load_robot("configs/robots/disk.yaml")  # radius 0.2 m, translating
+    # Along a wall 0.05 m away: the ends' bounds are small against B_p of the whole segment, so
+    # the first levels are evaluated together.
+    wall = box2d("wall", 0.0, 10.0, 1.25, 1.5)
+    dist = ExactDistance(disk, Scene((wall,), planar=True), "planar")
+    bound = DisplacementBound.build(disk, dist.pairs, "link")
+    # qa and dq exact in binary: every midpoint qa + t dq is exact, so t can be read back.
+    qa, qb = np.array([1.0, 1.0]), np.array([9.0, 1.0])
+    source = _RecordingSource(dist)
+    res = certify_segments(source, bound, qa[None], qb[None])[0]
+    assert res.certified and not dense_collisions(dist, qa, qb, 1e-3).any()
+    dq = qb - qa
+    slack = rounding_slack(qa, qb, dq)
+    assert source.calls[0][1] is None and len(source.calls[0][0]) == 2  # the ends
+    widths = [Fraction(1)]
+    for Q, need in source.calls[1:]:
+        t = [Fraction(float(x)) for x in (Q[:, 0] - qa[0]) / dq[0]]
+        np.testing.assert_array_equal(Q, qa + np.array([float(x) for x in t])[:, None] * dq)
+        w = Fraction(1, max(x.denominator for x in t))  # the sub-pieces' width (t = t0 + w)
+        np.testing.assert_array_equal(
+            need, bound.pair_bounds(np.tile(np.abs(dq) * float(w) + slack, (len(Q), 1))) / 2)
+        widths.append(w)
+    assert max(a / b for a, b in zip(widths, widths[1:])) >= 4  # two levels at once, or more
+    assert res.queries == sum(len(Q) for Q, _ in source.calls)
 
 
 def test_split_keeps_the_partition_with_evaluated_ends():
