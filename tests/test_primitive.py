@@ -29,7 +29,8 @@ from cspace_ompl.distance import ExactDistance
 from cspace_ompl.distance.batch_fk import BatchKinematics
 from cspace_ompl.distance.primitive import PrimitiveBounds, Verdict
 from cspace_ompl.distance.segment_bounds import (box_bounds, box_gap, box_search, cylinder_bounds,
-                                                 cylinder_gap, segment_pair, tangent_search)
+                                                 cylinder_gap, segment_pair, tangent_search,
+                                                 two_line_min)
 from cspace_ompl.attached import fit_robot
 from cspace_ompl.robot import CONTINUOUS, _finish, load_robot
 from cspace_ompl.scene import Obstacle, Scene, load_scene, quat_from_rpy
@@ -333,6 +334,49 @@ def test_box_search_is_the_exact_segment_box_distance(c, a, e, flat, search):
     scale = 1e-12 * (1 + np.abs(c3).sum() + np.abs(a3).sum())
     assert exact - 1e-9 <= lo[0] <= exact + scale
     assert up[0] >= exact - scale
+
+
+def test_box_search_on_cores_pointing_at_a_box():
+    """A core whose line runs into the box beyond the core's end (g = 0 there, on the line's
+    extension): the bound is the distance from the end, not the line's minimum 0 (the candidates
+    stay in [-1, 1])."""
+    e3 = np.ones((3, 1))
+    for k in range(3):
+        for sign in (1.0, -1.0):
+            c3, a3 = np.zeros((3, 1)), np.zeros((3, 1))
+            c3[k], a3[k] = -2.5 * sign, sign  # the end at 1.5 from the centre, the face at 1
+            lo, up = box_search(c3, a3, e3)
+            assert lo[0] == pytest.approx(0.5, abs=1e-12) and up[0] == pytest.approx(0.5, abs=1e-12)
+            # Its line meets the box at t = 1.5: 0.5 further out than 1, well within 2.
+            c3[[j for j in range(3) if j != k][0]] = 0.3  # off the axis, inside the slab
+            lo, up = box_search(c3, a3, e3)
+            assert lo[0] == pytest.approx(_exact_box(c3, a3, e3), abs=1e-12)
+
+
+def test_two_line_min_is_the_minimum_of_max_of_two_lines():
+    """Item 2's envelope for any two lines (every sign of slope, zero slopes, equal lines,
+    crossings inside and outside [-1, 1]): never above min_{[-1, 1]} max(l_1, l_2), the bound's
+    soundness; and equal to it up to rounding, its tightness, unless the slopes have strictly
+    opposite signs and the lines cross outside [-1, 1] (then it is the lower line at the end
+    nearer the crossing: sound, not tight). The callers' lines are tangents of a convex f at two
+    points of [-1, 1] (or one line twice), which cross between those points."""
+    rng = np.random.default_rng(4)
+    N = 4000
+    al, ar = rng.uniform(-2.0, 2.0, N), rng.uniform(-2.0, 2.0, N)
+    bl, br = rng.uniform(-2.0, 2.0, N), rng.uniform(-2.0, 2.0, N)
+    bl[::5], br[1::7] = 0.0, 0.0  # flat lines
+    ar[2::9], br[2::9] = al[2::9], bl[2::9]  # equal lines
+    br[3::11] = -bl[3::11]  # opposite slopes of equal size
+    lo = two_line_min(np.stack([np.zeros(N), al, bl]), np.stack([np.zeros(N), ar, br]))
+    # The minimum of the convex max(l_1, l_2) is at an end or where the lines cross.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.where(bl != br, (al - ar) / (br - bl), 0.0)
+    t = np.stack([-np.ones(N), np.ones(N), np.clip(cross, -1.0, 1.0)])
+    exact = np.maximum(al + bl * t, ar + br * t).min(axis=0)
+    scale = 1e-12 * (1 + np.abs(al) + np.abs(ar) + np.abs(bl) + np.abs(br))
+    assert np.all(lo <= exact + scale)
+    tight = ~(((bl < 0) & (br > 0)) | ((bl > 0) & (br < 0))) | (np.abs(cross) <= 1.0)
+    assert tight.sum() > N // 2 and np.all((lo >= exact - scale)[tight])
 
 
 @settings(max_examples=100, deadline=None, derandomize=True)

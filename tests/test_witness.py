@@ -405,3 +405,44 @@ def test_moved_bodies_still_intersect(ka, kb, seed):
             moved.append(pin.SE3(np.asarray(M.rotation) @ Rm,
                                  np.asarray(M.translation) + dt))
         assert _coal_collide(sa, moved[0], sb, moved[1])
+
+
+def test_inradius_and_core_are_the_deepest_points():
+    """The skip cap s*_K = max_x -sd_K(x) (item 3) and the core searched along (item 4), for each
+    solid: the core's ends are at depth exactly s*_K, no point is deeper, and the core is the
+    whole segment of deepest points (just beyond its ends along it, a point is shallower).
+    Unsupported shapes have no depth: cap 0."""
+    from cspace_ompl.distance import witness as W
+
+    rng = np.random.default_rng(12)
+    solids = [(W._SPHERE, np.array([0.3, 0.0, 0.0])), (W._CAPSULE, np.array([0.2, 0.5, 0.0])),
+              (W._CYLINDER, np.array([0.2, 0.5, 0.0])), (W._CYLINDER, np.array([0.4, 0.1, 0.0])),
+              (W._BOX, np.array([0.1, 0.4, 0.25])), (W._BOX, np.array([0.3, 0.2, 0.6]))]
+    for code, par in solids:
+        s = W._inradius(code, par)
+        lo, hi = W._core_local(code, par)
+
+        def depth(P, code=code, par=par):
+            P = np.atleast_2d(P)
+            return -signed_distance_local(np.full(len(P), code), np.tile(par, (len(P), 1)), P)
+
+        np.testing.assert_allclose(depth(np.stack([lo, hi])), [s, s], rtol=0, atol=1e-15)
+        P = rng.uniform(-0.8, 0.8, (4000, 3))
+        assert depth(P).max() <= s + 1e-15
+        # A segment through 0 along the longest extent (one point: sphere, short cylinder).
+        if code == W._SPHERE:
+            length = 0.0
+        elif code == W._CAPSULE:
+            length = 2 * par[1]
+        elif code == W._CYLINDER:
+            length = 2 * max(par[1] - par[0], 0.0)
+        else:
+            length = 2 * (par.max() - par.min())
+        assert np.linalg.norm(hi - lo) == pytest.approx(length) and np.allclose(lo, -hi)
+        if np.any(hi != lo):
+            u = (hi - lo) / np.linalg.norm(hi - lo)
+            assert depth(np.stack([hi + 1e-3 * u, lo - 1e-3 * u])).max() < s - 1e-4
+    assert W._inradius(W._NONE, np.zeros(3)) == 0.0
+    sd = signed_distance_local(np.array([W._NONE, W._SPHERE]), np.array([[0.0] * 3, [0.3, 0, 0]]),
+                               np.zeros((2, 3)))
+    assert sd.dtype == np.float64 and sd.tolist() == [math.inf, -0.3]  # no depth in a mesh

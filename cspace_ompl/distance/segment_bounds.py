@@ -128,7 +128,8 @@ def two_line_min(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     decreasing one is, so min(l_1(u), l_2(u)) <= v <= min_{[-1, 1]} g. The returned
     min(g(-1), g(1), [opposite signs: min(l_1(u), l_2(u))]) is therefore never above the minimum,
     whatever u is (u = the computed crossing, clipped into [-1, 1], makes it equal in exact
-    arithmetic).
+    arithmetic when the crossing lies in [-1, 1], as it does for the tangents of a convex function
+    at two points of [-1, 1]; beyond, it is the lower line at the nearer end: still a bound).
     """
     _, al, bl = left
     _, ar, br = right
