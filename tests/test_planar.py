@@ -243,6 +243,29 @@ def test_capsule_disk():
         pytest.approx(-0.3, abs=1e-12)  # through the centre: PD = R + r
     assert float(capsule_disk_signed_distance([0, 0], [0.5, 0], 0.0, c, 0.2)) == \
         pytest.approx(math.hypot(0.5, 0.5) - 0.2)
+    # Segments anywhere (distinct coordinates everywhere) against dense sampling of |x(t) - c|.
+    rng = np.random.default_rng(21)
+    p0, p1, cs = (rng.uniform(-2.0, 2.0, (200, 2)) for _ in range(3))
+    sd = capsule_disk_signed_distance(p0, p1, 0.05, cs, 0.3)
+    t = np.linspace(0.0, 1.0, 20001)[:, None, None]
+    dense = np.linalg.norm(p0 + t * (p1 - p0) - cs, axis=-1).min(axis=0) - 0.35
+    assert np.all(sd <= dense + 1e-12) and np.all(sd >= dense - 6e-4)
+
+
+def test_inputs_of_any_float_dtype_give_the_float64_distance():
+    """float32 (or integer) inputs are the numbers they hold: the distances are computed in
+    float64, as for the backend's own arrays (float32 arithmetic would round far beyond the
+    backend's tolerance)."""
+    rng = np.random.default_rng(22)
+    a, b, c = (rng.uniform(-2, 2, (50, 2)).astype(np.float32) for _ in range(3))
+    h, yaw = rng.uniform(0.1, 1, (50, 2)).astype(np.float32), rng.uniform(-3, 3, 50).astype(np.float32)
+    f64 = [np.float64(x) if np.ndim(x) == 0 else x.astype(np.float64) for x in (a, b, c, h, yaw)]
+    np.testing.assert_array_equal(capsule_box_signed_distance(a, b, 0.1, c, h, yaw),
+                                  capsule_box_signed_distance(f64[0], f64[1], 0.1, f64[2], f64[3], f64[4]))
+    np.testing.assert_array_equal(capsule_disk_signed_distance(a, b, 0.1, c, h[:, 0]),
+                                  capsule_disk_signed_distance(f64[0], f64[1], 0.1, f64[2], f64[3][:, 0]))
+    np.testing.assert_array_equal(capsule_capsule_signed_distance(a, b, c, h, 0.1, 0.2),
+                                  capsule_capsule_signed_distance(*f64[:4], 0.1, 0.2))
 
 
 def brute_segment_segment(a, b, c, e, n=2000):
