@@ -313,3 +313,69 @@ def test_lazy_walk_grows_balls_along_a_free_segment(seed_cert):
     cov.refining = True
     cov.segment_r_min = 10.0  # no ball is that large: a lazy walk on new ground gives up
     assert not cov.segment_in_inner(np.array([-2.0, 2.0]), np.array([-1.5, 2.5]))
+
+
+def test_balls_at_the_rules_boundary_and_without_pairs(seed_cov):
+    """The FREE ball needs every pair's lower bound D - tol > 0: a sample at exactly 0 (touching
+    is a collision) gets no label, one just above gets a FREE ball; labels are uint8. With no
+    pair at all every sample is FREE with the cap radius and an infinite margin."""
+    from cspace_ompl.bounds import DisplacementBound
+    from cspace_ompl.distance import ExactDistance
+    from cspace_ompl.maps.cells import Certifier
+    from cspace_ompl.scene import Scene
+
+    cov = seed_cov
+    tol = np.broadcast_to(cov._tol, (len(cov.certifier.distance.pairs),))
+    D = np.tile(tol, (3, 1)) + np.array([[0.3], [0.3], [0.05]])
+    D[0, 0] = tol[0]  # lower bound exactly 0 on one pair
+    r, lab, margin = cov._balls(np.zeros((3, cov.n)), D, witnesses=False)
+    assert lab.dtype == np.uint8 and r.shape == margin.shape == (3,)
+    assert lab[0] != Label.FREE and r[0] == 0.0 and margin[0] == 0.0
+    # The FREE radius is min_p (D_p - tol_p) / rho_p over the pairs a joint moves, capped.
+    pos = cov._pos
+    want = np.minimum(((D[1:] - tol)[:, pos] * cov._inv_rho).min(axis=1), cov._cap)
+    assert lab[1:].tolist() == [Label.FREE] * 2 and 0.0 < r[2] < r[1]
+    np.testing.assert_array_equal(r[1:], want)
+    robot = cov.robot
+    dist = ExactDistance(robot, Scene((), planar=True), "planar")
+    assert len(dist.pairs) == 0
+    empty = SampleCovering.start(Certifier(dist, DisplacementBound.build(robot, dist.pairs, "link")),
+                                 samples=4, seed=0)
+    r, lab, margin = empty._balls(np.zeros((3, robot.n)), np.zeros((3, 0)))
+    np.testing.assert_array_equal(r, np.full(3, empty._cap))
+    assert lab.dtype == np.uint8 and lab.tolist() == [Label.FREE] * 3
+    np.testing.assert_array_equal(margin, np.full(3, np.inf))
+
+
+def test_untrusted_depths_certify_no_occupied_ball_by_themselves():
+    """coal's penetration depths are not trusted (docs/soundness.md): a sample in collision only
+    by such pairs gets an OCCUPIED ball from a witness depth or not at all."""
+    cert = panda_table_certifier()
+    cov = SampleCovering.start(cert, samples=8, seed=4)
+    assert cov._de_idx.size == 0  # no pair's depth is trusted
+    P = len(cert.distance.pairs)
+    D = np.full((2, P), 0.5)
+    D[0] = -0.05  # every pair reported 5 cm deep
+    r, lab, margin = cov._balls(np.zeros((2, cov.n)), D, witnesses=False)
+    assert lab[0] != Label.OCCUPIED and r[0] == 0.0 and lab[1] == Label.FREE
+
+
+def test_witness_balls_are_the_documented_depths():
+    """Samples in collision (coal, untrusted depths): each pair in contact certifies its witness
+    depth minus the witness tolerance, every other pair nothing, and the OCCUPIED radius is
+    max_p depth_p / rho_p (capped); a witness depth is never rounded up."""
+    cert = panda_table_certifier()
+    cov = SampleCovering.start(cert, samples=8, seed=4)
+    rng = np.random.default_rng(6)
+    Q = rng.uniform(cov.lower, cov.upper, (400, cov.n))
+    D = cert.distance.pair_distances_batch(Q)
+    tol = np.broadcast_to(cov._tol, D.shape)
+    Q, D, tol = Q[(D <= tol).any(axis=1)][:40], D[(D <= tol).any(axis=1)][:40], tol[:40]
+    r, lab, margin = cov._balls(Q, D)
+    cand = cov._wit_pairs[None, :] & (D <= tol)
+    depth = np.where(cand, cert.witness.depths_batch(Q, cand) - cov._wit_tol, -np.inf)
+    r_occ = np.minimum((depth[:, cov._pos] * cov._inv_rho).max(axis=1), cov._cap)
+    occ = lab == Label.OCCUPIED
+    assert occ.sum() > 0 and np.all(r_occ[~occ] <= 0.0)
+    np.testing.assert_array_equal(r[occ], r_occ[occ])
+    np.testing.assert_array_equal(margin[occ], depth[occ].max(axis=1))
