@@ -379,3 +379,21 @@ def test_witness_balls_are_the_documented_depths():
     assert occ.sum() > 0 and np.all(r_occ[~occ] <= 0.0)
     np.testing.assert_array_equal(r[occ], r_occ[occ])
     np.testing.assert_array_equal(margin[occ], depth[occ].max(axis=1))
+
+
+def test_balls_of_pairs_no_joint_moves(seed_cert):
+    """Pairs no joint moves (rho_p = 0, e.g. a robot's base near an obstacle), here all of them:
+    a free sample's FREE ball and a sample with such a pair certified in collision's OCCUPIED
+    ball are the whole cap (the pair's distance is the same everywhere); a sample touching one
+    gets no ball."""
+    cov = SampleCovering.start(seed_cert, samples=4, seed=0)
+    P = len(seed_cert.distance.pairs)
+    assert cov._de_idx.size == P  # the planar backend's depths are trusted
+    cov._pos, cov._zero, cov._inv_rho = np.zeros(0, dtype=np.int64), np.arange(P), np.zeros(0)
+    tol = np.broadcast_to(cov._tol, (P,))
+    D = np.vstack([tol + 0.3, np.full(P, -0.1), tol + 0.3])
+    D[2, 0] = tol[0]  # touching: lower bound exactly 0
+    r, lab, margin = cov._balls(np.zeros((3, cov.n)), D, witnesses=False)
+    assert lab.tolist() == [Label.FREE, Label.OCCUPIED, 0]
+    np.testing.assert_array_equal(r, [cov._cap, cov._cap, 0.0])
+    np.testing.assert_array_equal(margin, [0.3, (0.1 - tol).max(), 0.0])
