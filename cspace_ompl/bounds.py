@@ -390,8 +390,10 @@ class LocalRadii:
         # 96 (depth + 1) eps (1 + reach) of the exact frames, far inside _fp_allowance; the
         # last row is exactly (0, 0, 0, 1)).
         H[:, 1:] = self._fk.frames(C).transpose(1, 0, 2, 3)
-        # Every world hull point, homogeneous: (m, 4, G K) (the last row is exactly 1).
-        Ph = (H.transpose(0, 2, 1, 3).reshape(4 * m, -1) @ self._Zbd).reshape(m, 4, G * K)
+        # Every world hull point, homogeneous: (m, 4, G K) (the last row is exactly 1); one
+        # product per configuration, so that a configuration's answer does not depend on the
+        # batch it comes in (one (4 m, .) product lets BLAS round rows by their position).
+        Ph = np.matmul(H.transpose(0, 2, 1, 3).reshape(m, 4, -1), self._Zbd)
         # Coordinates in the plane orthogonal to each axis: (R_j B_j)^T (p - o_j), as one
         # (2 n, 4) matrix per configuration acting on homogeneous points.
         Hj = H[:, self._jslot]
@@ -613,6 +615,18 @@ def _fp_allowance(robot: Robot, pts: np.ndarray, e: np.ndarray) -> float:
     return _LOCAL_FP_SLACK * (1.0 + reach)
 
 
+def _row_products(X: np.ndarray, coeff: np.ndarray) -> np.ndarray:
+    """X @ coeff.T, (m, P), for X (m, n) and coeff (P, n), each entry summed over j in order:
+    the same numbers for a row whatever batch it comes in (a BLAS product may round a row
+    differently by its position in the batch; parallel map builds must equal serial ones bit
+    for bit, :mod:`cspace_ompl.maps.parallel_build`)."""
+    m, n = X.shape
+    out = np.zeros((m, coeff.shape[0]))
+    for j in range(n):
+        out += X[:, j:j + 1] * coeff[None, :, j]
+    return out
+
+
 def _exclusive_joints(moves: np.ndarray, a, b) -> tuple[np.ndarray, np.ndarray]:
     """Item 2's self-pair masks (n,) bool: the joints moving geometry a but not b, and b but not a
     (``moves[g, j]``: joint j moves geometry g, i.e. R[g, j] > 0); for index arrays a, b (k,)
@@ -777,7 +791,7 @@ class DisplacementBound:
         if self.kind == "global":
             r = np.linalg.norm(dq, axis=1)
             return np.repeat((self.L * r)[:, None], self.coeff.shape[0], axis=1)
-        return dq @ self.coeff.T
+        return _row_products(dq, self.coeff)
 
     def axis_distances(self, C: np.ndarray) -> np.ndarray | None:
         """A[g, j](c) (m, G, n) for :meth:`local_pair_bounds` (``link``), or None for the other kinds."""

@@ -329,3 +329,28 @@ def test_automatic_mode_keeps_a_short_build_serial(monkeypatch):
                                                         spec=spec, **kw)))
     with pytest.raises(ConfigError, match="spec"):
         build_map(p.robot, p.scene, parallel=Parallel(workers=2), **kw)
+
+
+def test_bounds_do_not_depend_on_the_batch_a_configuration_comes_in():
+    """Parallel builds equal serial ones only if a cell's or sample's numbers do not depend on
+    which other configurations share its batch: the pair bounds (link and joint) and the local
+    radii's axis distances of 257 Panda configurations, evaluated at once and in batches of 1,
+    3 and 64, are the same bits (a BLAS product rounds a single row differently)."""
+    from cspace_ompl.bounds import DisplacementBound
+    from cspace_ompl.distance import ExactDistance
+
+    p = load_problem(ROOT / "configs" / "problems" / "panda_table_shelf.yaml")
+    pairs = ExactDistance(p.robot, p.scene, "coal").pairs
+    rng = np.random.default_rng(5)
+    dq = rng.uniform(0.0, 0.3, size=(257, p.robot.n))
+    C = rng.uniform(p.robot.lower, p.robot.upper, size=(257, p.robot.n))
+    for kind in ("link", "joint"):
+        b = DisplacementBound.build(p.robot, pairs, kind, local=kind == "link")
+        full = b.pair_bounds(dq)
+        A = b.local.axis_distances(C) if b.local is not None else None
+        for m in (1, 3, 64):
+            parts = range(0, 257, m)
+            assert np.array_equal(full, np.concatenate([b.pair_bounds(dq[i:i + m]) for i in parts]))
+            if A is not None:
+                assert np.array_equal(A, np.concatenate([b.local.axis_distances(C[i:i + m])
+                                                         for i in parts]))

@@ -363,8 +363,8 @@ class SampleCovering(CertifiedMap):
             w = self._wraps
             dq[..., w] = (dq[..., w] + math.pi) % TWO_PI - math.pi
         dq = np.abs(dq)
-        if self._p == 1:
-            return dq @ self.weights
+        if self._p == 1:  # summed per row (a one-row BLAS product rounds otherwise)
+            return (dq * self.weights).sum(axis=-1)
         return self.weights[0] * np.sqrt(np.einsum("...j,...j->...", dq, dq))
 
     def _dist_balls(self, ids: np.ndarray, x: np.ndarray) -> np.ndarray:
