@@ -139,3 +139,31 @@ def test_ur5_hull_bounds_stay_below_coal():
         assert not np.any(pb.verdicts(X) == Verdict.COLLIDING)
     v = pb.verdicts(Q)
     assert np.mean(v[~hit] == Verdict.FREE) > 0.7 and not np.any(v[hit] == Verdict.FREE)
+
+
+def _exact_segment_distance_sq(p, c, a):
+    """|p - [c - a, c + a]|^2 in exact rational arithmetic of the given floats."""
+    from fractions import Fraction
+
+    P, C, A = ([Fraction(float(v)) for v in x] for x in (p, c, a))
+    d = [P[i] - C[i] for i in range(3)]
+    aa = sum(v * v for v in A)
+    s = max(Fraction(-1), min(Fraction(1), sum(d[i] * A[i] for i in range(3)) / aa)) if aa else 0
+    return sum((d[i] - s * A[i]) ** 2 for i in range(3))
+
+
+def test_the_measured_radius_is_rounded_up_past_the_exact_distances():
+    """The enclosure's radius is a measurement in floating point, rounded up
+    (ENCLOSURE_ROUND_UP): in exact rational arithmetic every point is within r - e of the
+    stored segment, on 300 random point sets at coordinates up to 1e3 m (where one rounding is
+    1e-13 m). Without the round-up the measured maximum falls short of the exact one."""
+    from fractions import Fraction
+
+    rng = np.random.default_rng(80)
+    for trial in range(300):
+        scale = 10.0 ** rng.uniform(-2, 3)
+        P = rng.normal(size=(12, 3)) * scale * rng.uniform(0.05, 1, 3) + rng.uniform(-1, 1, 3) * scale
+        e = float(rng.uniform(0, 0.01))
+        c, a, r = enclosing_core(P, e)
+        bound = (Fraction(r) - Fraction(e)) ** 2
+        assert all(_exact_segment_distance_sq(p, c, a) <= bound for p in P), trial
