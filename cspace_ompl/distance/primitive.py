@@ -379,8 +379,9 @@ class PrimitiveBounds:
         _WARM = True
 
     def _robot_cores(self) -> None:
-        """Centres and half-axes (anchor frames) of the robot's spheres and capsules (they depend
-        on the robot only: :func:`_robot_cores`, computed once per robot)."""
+        """Centres, half-axes (anchor frames), radii and caps of the robot's cores: spheres,
+        capsules and the enclosures of item 5 (they depend on the robot only:
+        :func:`_robot_cores`, computed once per robot)."""
         c = per_robot(_CORES_CACHE, self.robot, _robot_cores)
         self._slots: np.ndarray = c["_slots"]
         self._cen: np.ndarray = c["_cen"]
