@@ -24,7 +24,11 @@ from cspace_ompl.segment import SegmentReason
 from scene_helpers import planar_box
 from soundness_helpers import dense_free
 
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"
+#: The shared MotionBenchMaker sets: at /work/shared (where CI's clean clone finds them too), or
+#: beside the checkout.
+MBM = next((c for c in (Path("/work/shared/mbm/panda"),
+                        Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda")
+            if c.is_dir()), Path("/work/shared/mbm/panda"))
 
 
 
