@@ -185,3 +185,14 @@ def test_without_the_kernels_the_motion_answer_is_the_same(panda_scene):
     assert answers == [slow.linear_motion_collides(np.array((a, a + 0.2 * (b - a))), 0.1)
                        for a, b in zip(A, B)]
     assert {c for c, _ in answers} == {True, False}
+
+
+def test_a_motion_with_a_non_finite_end_collides(panda_scene):
+    """A NaN or infinite end (never a state OMPL hands over, but an input all the same): the
+    kernel tests one state, UNKNOWN to the closed forms, and coal's filter counts it."""
+    f = collision_filter(panda_scene)
+    q = _configs(panda_scene.robot, 1, 74)[0]
+    for bad in (np.nan, np.inf):
+        qb = q.copy()
+        qb[3] = bad
+        assert f.linear_motion_collides(np.array((q, qb)), 0.05) == (True, 1)

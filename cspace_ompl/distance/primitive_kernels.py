@@ -538,7 +538,8 @@ def linear_motion_verdicts(ends, step, ftab, itab, scratch):
     for i in range(n):
         dq[i] = ends[1, i] - ends[0, i]
         length2 += dq[i] * dq[i]
-    k = max(1, int(math.ceil(math.sqrt(length2) / step - 1e-12)))
+    # A non-finite end: one state, UNKNOWN here (the caller's exact filter counts it a collision).
+    k = max(1, int(math.ceil(math.sqrt(length2) / step - 1e-12))) if length2 < np.inf else 1
     order = np.empty(k, dtype=np.int64)
     _bisection_order(k, order)
     Q = np.empty((k, n))
