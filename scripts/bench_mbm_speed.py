@@ -42,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--time", type=float, default=10.0, help="planning time limit [s]")
     ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--planner", default="RRTConnect",
+                    help="OMPL planner of every mode (e.g. PRM, RRT, LazyPRM)")
     ap.add_argument("--json", metavar="OUT", help="write every run as JSON")
     args = ap.parse_args(argv)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -56,12 +58,13 @@ def main(argv: list[str] | None = None) -> int:
     modes = args.modes.split(",")
     first = next((ps[0] for _, ps in sets if ps), None)
     if first is not None:
-        warm = warm_up(first, modes)
+        warm = warm_up(first, modes, args.planner)
         print("warm-up (first call of each mode in this process, untimed): "
               + ", ".join(f"{m} {s:.2f} s" for m, s in warm.items()), file=sys.stderr)
-    rows = speed_sweep(sets, modes=modes, seeds=args.seeds, time_limit=args.time, log=sys.stderr)
+    rows = speed_sweep(sets, modes=modes, seeds=args.seeds, time_limit=args.time, log=sys.stderr,
+                       planner=args.planner)
     head, body = speed_table(rows, modes)
-    print(f"## {args.robot}: certified plan() against the plain OMPL baseline "
+    print(f"## {args.robot}, {args.planner}: certified plan() against the plain OMPL baseline "
           f"({args.seeds} seeds, {args.time:g} s limit)\n")
     print(markdown_table(head, body))
     cert = [r for r in rows if r.mode == "certified" and r.found]

@@ -79,9 +79,12 @@ class SpeedRun:
 
 
 def baseline_plan(problem: Problem, *, time_limit: float, seed: int,
-                  fraction: float = 0.01) -> tuple[bool, np.ndarray | None]:
-    """The plain user's RRTConnect with a collision-only Python ``isValid`` and OMPL's own
-    discrete motion validator at ``fraction`` of the space's extent (module docstring)."""
+                  fraction: float = 0.01, planner: str = "RRTConnect"
+                  ) -> tuple[bool, np.ndarray | None]:
+    """The plain user's ``planner`` (an OMPL geometric planner's name, RRTConnect by default)
+    with a collision-only Python ``isValid`` and OMPL's own discrete motion validator at
+    ``fraction`` of the space's extent (module docstring); it stops at its first exact solution,
+    as :func:`cspace_ompl.planning.plan` does."""
     import pinocchio as pin
     from ompl import base as ob, geometric as og, util as ou
 
@@ -129,8 +132,11 @@ def baseline_plan(problem: Problem, *, time_limit: float, seed: int,
     start[0:n] = [float(v) for v in problem.start]
     goal[0:n] = [float(v) for v in problem.goal]
     ss.setStartAndGoalStates(start, goal)
-    ss.setPlanner(og.RRTConnect(si))
-    ss.solve(time_limit)
+    ss.setPlanner(getattr(og, planner)(si))
+    ss.setup()
+    ss.solve(ob.plannerOrTerminationCondition(
+        ob.timedPlannerTerminationCondition(time_limit),
+        ob.exactSolnPlannerTerminationCondition(ss.getProblemDefinition())))
     if not ss.haveExactSolutionPath():
         return False, None
     return True, np.array([s[0:n] for s in ss.getSolutionPath().getStates()], dtype=np.float64)
@@ -207,7 +213,8 @@ def random_end_problems(folder: str | Path, robot: Any, limit: int, seed: int = 
     return out
 
 
-def warm_up(problem: Problem, modes: Sequence[str] = MODES) -> dict[str, float]:
+def warm_up(problem: Problem, modes: Sequence[str] = MODES,
+            planner: str = "RRTConnect") -> dict[str, float]:
     """Plan ``problem`` once in every mode, untimed by the sweep; returns the seconds each took
     (the certified one includes compiling or loading the numba kernels)."""
     from ompl import util as ou
@@ -220,17 +227,19 @@ def warm_up(problem: Problem, modes: Sequence[str] = MODES) -> dict[str, float]:
     for mode in modes:
         t0 = time.perf_counter()
         if mode == "certified":
-            plan(problem, time=1.0, seed=0)
+            plan(problem, time=1.0, seed=0, planner=planner)
         else:
             baseline_plan(problem, time_limit=1.0, seed=0,
-                          fraction=0.01 if mode == "baseline" else 0.001)
+                          fraction=0.01 if mode == "baseline" else 0.001, planner=planner)
         out[mode] = time.perf_counter() - t0
     return out
 
 
 def speed_sweep(problem_sets: Iterable[tuple[str, Sequence[Problem]]], *, modes=MODES,
-                seeds: int = 2, time_limit: float = 10.0, log: Any = None) -> list[SpeedRun]:
-    """Every problem of every set, every seed, every mode, interleaved (module docstring)."""
+                seeds: int = 2, time_limit: float = 10.0, log: Any = None,
+                planner: str = "RRTConnect") -> list[SpeedRun]:
+    """Every problem of every set, every seed, every mode, interleaved (module docstring); every
+    mode plans with ``planner``."""
     from ompl import util as ou
 
     from ..planning import plan, verify
@@ -246,9 +255,10 @@ def speed_sweep(problem_sets: Iterable[tuple[str, Sequence[Problem]]], *, modes=
                     certified, repairs, note = None, 0, ""
                     if mode in ("baseline", "baseline_fine"):
                         found, path = baseline_plan(p, time_limit=time_limit, seed=seed,
-                                                    fraction=0.01 if mode == "baseline" else 0.001)
+                                                    fraction=0.01 if mode == "baseline" else 0.001,
+                                                    planner=planner)
                     elif mode == "certified":
-                        res = plan(p, time=time_limit, seed=seed)
+                        res = plan(p, time=time_limit, seed=seed, planner=planner)
                         found, path, repairs, note = res.found, res.path, res.repairs, res.message
                     else:
                         raise ValueError(f"unknown mode {mode!r}; valid: {', '.join(MODES)}")
