@@ -12,7 +12,7 @@ from cspace_ompl.errors import ConfigError, MapMismatch
 from cspace_ompl.maps.cells import Label
 from cspace_ompl.maps.covering import REBUILD_MIN, SampleCovering
 
-from test_tree import dense, panda_table_certifier, problem_certifier
+from test_tree import ROOT, dense, panda_table_certifier, problem_certifier
 
 
 @pytest.fixture(scope="module")
@@ -397,3 +397,92 @@ def test_balls_of_pairs_no_joint_moves(seed_cert):
     assert lab.tolist() == [Label.FREE, Label.OCCUPIED, 0]
     np.testing.assert_array_equal(r, [cov._cap, cov._cap, 0.0])
     np.testing.assert_array_equal(margin, [0.3, (0.1 - tol).max(), 0.0])
+
+
+def test_point_label_is_the_exact_verdict_at_the_rules_boundary(seed_cov):
+    """_point_label (what query_or_add answers at an uncovered sample): FREE only if every pair is
+    beyond tol_p (strictly: touching is a collision), OCCUPIED only if a pair whose negative values
+    prove a contact is below -tol_p (strictly), else UNKNOWN; no pair at all is FREE. One-pair
+    coverings (the disk and one wall) are checked too, and one with the pair marked as not
+    proving contact (a robot mesh measured as its hull)."""
+    import copy
+
+    from cspace_ompl.bounds import DisplacementBound
+    from cspace_ompl.distance import ExactDistance
+    from cspace_ompl.maps.cells import Certifier
+    from cspace_ompl.robot import load_robot
+    from cspace_ompl.scene import Obstacle, Scene
+
+    cov = seed_cov
+    tol = np.broadcast_to(cov._tol, (len(cov.certifier.distance.pairs),)).copy()
+    assert tol.size >= 2 and cov._contact_exact.all() and (tol > 0).all()
+    free = tol + 0.1
+    F, O, U = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
+
+    def with_first(v: float) -> np.ndarray:
+        D = free.copy()
+        D[0] = v
+        return D
+
+    assert cov._point_label(free) == F
+    assert cov._point_label(with_first(tol[0])) == U  # at exactly tol_p: not proved free
+    assert cov._point_label(with_first(np.nextafter(tol[0], np.inf))) == F
+    assert cov._point_label(with_first(0.0)) == U
+    assert cov._point_label(with_first(-tol[0])) == U  # at exactly -tol_p: not proved a contact
+    assert cov._point_label(with_first(np.nextafter(-tol[0], -np.inf))) == O
+    assert cov._point_label(-free) == O
+    hull = copy.copy(cov)
+    hull._contact_exact = np.arange(tol.size) != 0  # pair 0 measured as a hull
+    assert hull._point_label(with_first(-1.0)) == U
+    assert hull._point_label(-free) == O
+
+    robot = load_robot(ROOT / "configs" / "robots" / "disk.yaml")
+    scene = Scene((Obstacle("wall", "box", (1.0, 1.0, 1.0), (5.0, 5.0, 0.0)),), planar=True)
+    dist = ExactDistance(robot, scene, "planar")
+    assert len(dist.pairs) == 1
+    one = SampleCovering.start(Certifier(dist, DisplacementBound.build(robot, dist.pairs, "link")),
+                               samples=4, seed=0)
+    t = float(np.broadcast_to(one._tol, (1,))[0])
+    assert one._point_label(np.array([-1.0])) == O
+    assert one._point_label(np.array([t])) == U
+    assert one._point_label(np.array([1.0])) == F
+    assert one.query_or_add(np.array([5.0, 5.0])) == Label.OCCUPIED
+    assert one.query_or_add(np.array([1.0, 1.0])) == Label.FREE
+    no_pair = ExactDistance(robot, Scene((), planar=True), "planar")
+    empty = SampleCovering.start(Certifier(no_pair, DisplacementBound.build(robot, (), "link")),
+                                 samples=4, seed=0)
+    assert empty._point_label(np.zeros(0)) == F
+
+
+def test_certify_keeps_local_balls_and_witnesses_only_where_asked(seed_cov):
+    """SampleCovering._certify: on the 2R arm (link bound, L1 metric) some FREE balls are the
+    local ones (their own weights, more volume than the global ball at the same sample: what
+    _local_free is given the labels for); witness depths are used by batched evaluation and by
+    lazy samples only with ``lazy_witnesses`` (coal depths on the Panda are not trusted, so
+    without witnesses no OCCUPIED ball has a positive radius)."""
+    cov = seed_cov
+    C, R, L, _ = cov.balls()
+    W = cov.ball_weights()
+    free = np.flatnonzero((L == Label.FREE) & (R > 0))
+    local = free[np.any(W[free] != cov.weights, axis=1)]
+    assert local.size > 0
+    r, lab, margin, W2, _ = cov.evaluate(C[local])
+    np.testing.assert_array_equal(W2, W[local])
+    np.testing.assert_array_equal(r, R[local])
+    r_glob, lab_glob, _ = cov._balls(C[local], cov.certifier.distance.pair_distances_batch(C[local]))
+    assert (lab_glob == Label.FREE).all() and (r != r_glob).all()
+
+    cert = panda_table_certifier()
+    rng = np.random.default_rng(6)
+    Q = rng.uniform(cert.robot.lower, cert.robot.upper, size=(40, 7))
+    occ = {}
+    for flag in (False, True):
+        lazy = SampleCovering.lazy(cert)
+        lazy.lazy_witnesses = flag
+        for q in Q:
+            lazy.query_or_add(q)
+        _, R, L, _ = lazy.balls()
+        occ[flag] = int(np.sum((L == Label.OCCUPIED) & (R > 0)))
+    assert occ[False] == 0 and occ[True] > 0
+    r, lab, _, _, _ = SampleCovering.lazy(cert).evaluate(Q)
+    assert np.any((lab == Label.OCCUPIED) & (r > 0))

@@ -369,3 +369,56 @@ def test_promise_order_beats_volume_order_on_the_three_link_arm():
     free = {order: CellTree.start(cert, r_min=1e-3, budget=2000, order=order).build()
             .volume_fractions().free for order in ("promise", "volume")}
     assert free["promise"] > 1.15 * free["volume"]
+
+
+def test_each_node_is_certified_as_a_box_that_holds_it_and_keeps_its_batch_results():
+    """CellTree._certify sends node [lo, hi] as Box(c, h) with c - h <= lo and c + h >= hi in
+    exact arithmetic (h rounded up by one ulp: at most two ulps beyond the larger exact
+    distance from c to a face),
+    one query per node, and stores the batch's label, margin and promise unchanged (the lists
+    that single-point lookups read included). Cells of [-pi, pi] split at non-dyadic edges, so
+    the rounding of c and h shows."""
+    from fractions import Fraction
+
+    cert = problem_certifier("seed_2r")
+    tree = CellTree.start(cert, r_min=0.05, budget=600)
+    calls: list = []
+    certify_boxes, certify_nodes = cert.certify_boxes, tree._certify
+
+    def record_boxes(c, h):
+        batch = certify_boxes(c, h)
+        calls[-1].append((np.array(c, copy=True), np.array(h, copy=True), batch))
+        return batch
+
+    def record_nodes(idx):
+        calls.append([np.array(idx, copy=True)])
+        certify_nodes(idx)
+
+    cert.certify_boxes = record_boxes  # type: ignore[method-assign]
+    tree._certify = record_nodes  # type: ignore[method-assign]
+    tree.build(step=64)
+    calls = [c for c in calls if len(c[0])]
+    assert calls and all(len(c) == 2 for c in calls)
+    idx = np.concatenate([c[0] for c in calls])
+    C = np.vstack([c[1][0] for c in calls])
+    H = np.vstack([c[1][1] for c in calls])
+    assert len(np.unique(idx)) == idx.size == tree.queries == tree.node_count
+    lo, hi = tree._lo[idx], tree._hi[idx]
+    uneven = 0
+    for ci, hi_, lo_, up_ in zip(C.ravel().tolist(), H.ravel().tolist(), lo.ravel().tolist(),
+                                  hi.ravel().tolist()):
+        c, h, a, b = Fraction(ci), Fraction(hi_), Fraction(lo_), Fraction(up_)
+        assert c - h <= a and c + h >= b
+        assert h - max(b - c, c - a) <= 2 * Fraction(np.spacing(hi_))
+        uneven += (up_ - ci) != (ci - lo_)
+    assert uneven > 0  # the test reaches cells whose float centre is off the exact one
+    labels = np.concatenate([c[1][2].labels for c in calls])
+    np.testing.assert_array_equal(tree._label[idx], labels)
+    assert tree._label.dtype == np.uint8
+    assert [tree._label_l[i] for i in idx.tolist()] == labels.astype(int).tolist()
+    assert all(type(tree._label_l[i]) is int for i in idx.tolist())
+    np.testing.assert_array_equal(tree._margin[idx], np.concatenate([c[1][2].margin for c in calls]))
+    np.testing.assert_array_equal(tree._promise[idx],
+                                  np.concatenate([c[1][2].promise for c in calls]))
+    assert tree._cert[idx].all() and all(tree._cert_l[i] is True for i in idx.tolist())
+    assert (Label.FREE in labels) and (Label.OCCUPIED in labels)
