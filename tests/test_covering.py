@@ -417,24 +417,24 @@ def test_point_label_is_the_exact_verdict_at_the_rules_boundary(seed_cov):
     tol = np.broadcast_to(cov._tol, (len(cov.certifier.distance.pairs),)).copy()
     assert tol.size >= 2 and cov._contact_exact.all() and (tol > 0).all()
     free = tol + 0.1
-    F, O, U = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
+    FREE, OCC, UNK = int(Label.FREE), int(Label.OCCUPIED), int(Label.UNKNOWN)
 
     def with_first(v: float) -> np.ndarray:
         D = free.copy()
         D[0] = v
         return D
 
-    assert cov._point_label(free) == F
-    assert cov._point_label(with_first(tol[0])) == U  # at exactly tol_p: not proved free
-    assert cov._point_label(with_first(np.nextafter(tol[0], np.inf))) == F
-    assert cov._point_label(with_first(0.0)) == U
-    assert cov._point_label(with_first(-tol[0])) == U  # at exactly -tol_p: not proved a contact
-    assert cov._point_label(with_first(np.nextafter(-tol[0], -np.inf))) == O
-    assert cov._point_label(-free) == O
+    assert cov._point_label(free) == FREE
+    assert cov._point_label(with_first(tol[0])) == UNK  # at exactly tol_p: not proved free
+    assert cov._point_label(with_first(np.nextafter(tol[0], np.inf))) == FREE
+    assert cov._point_label(with_first(0.0)) == UNK
+    assert cov._point_label(with_first(-tol[0])) == UNK  # at exactly -tol_p: not proved a contact
+    assert cov._point_label(with_first(np.nextafter(-tol[0], -np.inf))) == OCC
+    assert cov._point_label(-free) == OCC
     hull = copy.copy(cov)
     hull._contact_exact = np.arange(tol.size) != 0  # pair 0 measured as a hull
-    assert hull._point_label(with_first(-1.0)) == U
-    assert hull._point_label(-free) == O
+    assert hull._point_label(with_first(-1.0)) == UNK
+    assert hull._point_label(-free) == OCC
 
     robot = load_robot(ROOT / "configs" / "robots" / "disk.yaml")
     scene = Scene((Obstacle("wall", "box", (1.0, 1.0, 1.0), (5.0, 5.0, 0.0)),), planar=True)
@@ -443,15 +443,15 @@ def test_point_label_is_the_exact_verdict_at_the_rules_boundary(seed_cov):
     one = SampleCovering.start(Certifier(dist, DisplacementBound.build(robot, dist.pairs, "link")),
                                samples=4, seed=0)
     t = float(np.broadcast_to(one._tol, (1,))[0])
-    assert one._point_label(np.array([-1.0])) == O
-    assert one._point_label(np.array([t])) == U
-    assert one._point_label(np.array([1.0])) == F
+    assert one._point_label(np.array([-1.0])) == OCC
+    assert one._point_label(np.array([t])) == UNK
+    assert one._point_label(np.array([1.0])) == FREE
     assert one.query_or_add(np.array([5.0, 5.0])) == Label.OCCUPIED
     assert one.query_or_add(np.array([1.0, 1.0])) == Label.FREE
     no_pair = ExactDistance(robot, Scene((), planar=True), "planar")
     empty = SampleCovering.start(Certifier(no_pair, DisplacementBound.build(robot, (), "link")),
                                  samples=4, seed=0)
-    assert empty._point_label(np.zeros(0)) == F
+    assert empty._point_label(np.zeros(0)) == FREE
 
 
 def test_certify_keeps_local_balls_and_witnesses_only_where_asked(seed_cov):
