@@ -96,14 +96,7 @@ class VerdictFilter:
             Q[0] = qb
             return bool(self(Q, stop_at_first=True).any())
         Q, verdict, c = got
-        if verdict[c - 1] == _COLLIDING:
-            return True
-        open_ = (verdict[:c] == _UNKNOWN).nonzero()[0]
-        if open_.size == 0:
-            return False
-        self.fallbacks += open_.size
-        # In testing order, stopping at the first collision (enclosed bodies never prove one).
-        return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any())
+        return self._motion_answer(Q, verdict, c, -1)
 
     def linear_motion_collides(self, ends: np.ndarray, step: float) -> tuple[bool, int]:
         """:meth:`motion_collides` for the lazy validator's states of the straight motion
@@ -117,14 +110,22 @@ class VerdictFilter:
             t = np.arange(k, 0, -1, dtype=np.float64) / k
             return self.motion_collides(qa, qb - qa, qb, t), k
         Q, verdict, c, unknown = got
-        k = Q.shape[0]
+        return self._motion_answer(Q, verdict, c, unknown), Q.shape[0]
+
+    def _motion_answer(self, Q: np.ndarray, verdict: np.ndarray, c: int, unknown: int) -> bool:
+        """A motion's answer from the verdicts of its first c states (the last of them the first
+        COLLIDING one, or c = k): a collision when proved, else the exact filter on the UNKNOWN
+        states (``unknown`` of them; -1: not counted yet), in testing order, stopping at the
+        first collision (enclosed bodies never prove one)."""
         if verdict[c - 1] == _COLLIDING:
-            return True, k
-        if not unknown:
-            return False, k
-        self.fallbacks += unknown
+            return True
+        if unknown == 0:
+            return False
         open_ = (verdict[:c] == _UNKNOWN).nonzero()[0]
-        return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any()), k
+        if open_.size == 0:
+            return False
+        self.fallbacks += open_.size
+        return bool(self.distance.collision_filter_batch(Q[open_], stop_at_first=True).any())
 
     def _rows(self, Q: np.ndarray) -> np.ndarray:
         """Every row's answer: the verdicts, the exact filter on the UNKNOWN rows."""

@@ -139,9 +139,6 @@ def compiled_kernels():
     return primitive_kernels
 
 
-_kinematics = batch_kinematics
-
-
 def _worth_refining(lo: np.ndarray, thr: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """Where a first-stage bound ``lo`` below the threshold ``thr`` is worth the closed forms:
     the refined bound can rise to at most ``lo + reach`` (the true distance is at most the centre
@@ -266,7 +263,7 @@ def _robot_cores(robot: Robot) -> dict[str, Any]:
     solid geometry) its frame slot, anchor-frame centre and half-axis, geometry index, radius and
     half-length, upper-bound cap (0, or +inf for an enclosure), and the kinematic operators that
     place them. Arrays are read-only (shared between the evaluators of one robot)."""
-    fk = _kinematics(robot)
+    fk = batch_kinematics(robot)
     gs, slots, cen, hax, rad, cap = [], [], [], [], [], []
     solids = robot.solid_geometry().geometryObjects
     for gi, (g, solid) in enumerate(zip(robot.geom_model.geometryObjects, solids)):
@@ -336,7 +333,7 @@ class PrimitiveBounds:
         self.robot, self.scene = robot, scene
         self.pairs = tuple(build_pairs(robot, scene) if pairs is None else pairs)
         self.steps = int(steps)
-        self.fk = _kinematics(robot)
+        self.fk = batch_kinematics(robot)
         self._robot_cores()
         col = {(p.a, p.b, p.self_pair): k for k, p in enumerate(self.pairs)}
         # Each obstacle's rotation, as obstacle_placement gives it (read by the three set-ups).
